@@ -1,0 +1,42 @@
+# ffsm: maximum load-carrying capacity analysis of free-floating space manipulators.
+#
+#   make demo            set up, build and run the demo
+#   make test            set up, build, run all tests (fails if none ran)
+#   make bench BENCH=x   run ffsm_ws/src/ffsm_analysis/benchmarks/x.py
+#
+# FFSM_USE_SYSTEM_ROS=1 uses a sourced ROS 2 Jazzy install instead of the .venv.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+TOOLS := ffsm_ws/tools
+ENV := source $(TOOLS)/env.sh
+
+.PHONY: all setup build test demo bench freeze clean distclean
+
+all: build
+
+setup:
+	bash $(TOOLS)/bootstrap.sh
+
+build: setup
+	bash $(TOOLS)/build.sh
+
+test: build
+	bash $(TOOLS)/test.sh
+
+demo: build
+	$(ENV) && python -m ffsm_analysis.demo
+
+bench: build
+	@test -n "$(BENCH)" || { echo "usage: make bench BENCH=<name>"; exit 2; }
+	$(ENV) && python ffsm_ws/src/ffsm_analysis/benchmarks/$(BENCH).py
+
+# Regenerate the pinned ffsm_ws/requirements.txt from the current .venv.
+freeze:
+	bash $(TOOLS)/freeze.sh
+
+clean:
+	rm -rf ffsm_ws/build ffsm_ws/install ffsm_ws/log .stamps/build.sha256
+
+distclean: clean
+	rm -rf .venv .stamps

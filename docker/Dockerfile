@@ -1,0 +1,30 @@
+# ffsm analysis service on a ROS 2 install.
+#   docker build -f docker/Dockerfile -t ffsm .
+#   docker run --rm -it ffsm            # starts analysis_node + planner_node
+ARG ROS_DISTRO=jazzy
+FROM ros:${ROS_DISTRO}-ros-base
+
+ARG ROS_DISTRO
+ENV RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+WORKDIR /ws
+
+# Dependencies first (cached while only sources change). pinocchio resolves to
+# ros-${ROS_DISTRO}-pinocchio; dask has no rosdep key, so it comes from apt directly.
+COPY ffsm_ws/src/ffsm_msgs/package.xml src/ffsm_msgs/package.xml
+COPY ffsm_ws/src/ffsm_analysis/package.xml src/ffsm_analysis/package.xml
+RUN apt-get update \
+ && rosdep update --rosdistro "${ROS_DISTRO}" \
+ && rosdep install --from-paths src --ignore-src -y --rosdistro "${ROS_DISTRO}" \
+ && apt-get install -y --no-install-recommends python3-dask python3-distributed \
+ && rm -rf /var/lib/apt/lists/*
+
+COPY ffsm_ws/src src
+RUN source "/opt/ros/${ROS_DISTRO}/setup.bash" \
+ && colcon build --base-paths src --event-handlers console_cohesion+ \
+ && rm -rf build log
+
+COPY docker/entrypoint.sh /entrypoint.sh
+RUN chmod +x /entrypoint.sh
+ENTRYPOINT ["/entrypoint.sh"]
+CMD ["ros2", "launch", "ffsm_analysis", "ffsm.launch.py"]

@@ -1,0 +1,201 @@
+"""Scenario configuration: model, default task, payload, limits and search settings from YAML.
+
+A scenario file (``config/paper.yaml``) may ``inherit`` another one and override its sections.
+Keys ending in ``_deg`` / ``_deg_s`` are in degrees (human-facing); all others are SI/radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from .constraints import ConstraintLimits
+from .free_floating import FreeFloatingManipulator
+from .mlcc import SearchSettings
+from .model import ModelError, build_model, build_model_from_urdf, load_description
+from .payload import Payload
+from .poses import pose_from_vector
+from .tracking import TrackingMode, TrackingTask
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def share_dir() -> Path:
+    """Folder holding ``config/`` and ``models/`` (installed share dir or the source tree)."""
+    if (PACKAGE_ROOT / 'config').is_dir():
+        return PACKAGE_ROOT
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory('ffsm_analysis'))
+    except Exception:  # noqa: BLE001 - no ament index: fall back to the source layout
+        return PACKAGE_ROOT
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_config_dict(path: str | Path) -> dict:
+    """Read a scenario file, resolving ``inherit`` relative to it."""
+    p = Path(path)
+    if not p.is_file():
+        candidate = share_dir() / 'config' / (str(path) + ('' if p.suffix else '.yaml'))
+        if not candidate.is_file():
+            raise FileNotFoundError(f'config: no scenario file {str(path)!r}')
+        p = candidate
+    with open(p, encoding='utf-8') as f:
+        cfg = yaml.safe_load(f) or {}
+    parent = cfg.pop('inherit', None)
+    if parent:
+        cfg = _merge(load_config_dict(p.parent / parent), cfg)
+    cfg['_path'] = str(p)
+    return cfg
+
+
+def _deg_or_rad(section: dict, key: str, n: int, default: float) -> np.ndarray:
+    if key in section:
+        v = np.asarray(section[key], dtype=float)
+    else:
+        v = np.radians(np.asarray(section.get(key + '_deg', section.get(key + '_deg_s', default)),
+                                  dtype=float))
+    return np.broadcast_to(v, (n,)).astype(float)
+
+
+def parse_limits(section: dict, n: int) -> ConstraintLimits:
+    """Constraint limits from a config section (degree keys allowed)."""
+    return ConstraintLimits(
+        q_min=_deg_or_rad(section, 'q_min', n, -180.0),
+        q_max=_deg_or_rad(section, 'q_max', n, 180.0),
+        qdot_max=_deg_or_rad(section, 'qdot_max', n, 1.0),
+        tau_min=np.broadcast_to(np.asarray(section.get('tau_min', -500.0), float), (n,)).copy(),
+        tau_max=np.broadcast_to(np.asarray(section.get('tau_max', 500.0), float), (n,)).copy(),
+        base_attitude_max=_deg_or_rad(section, 'base_attitude_max', 3, 5.0),
+        tol_q=_deg_or_rad(section, 'tol_q', n, 5.0),
+        tol_qdot=_deg_or_rad(section, 'tol_qdot', n, 0.1),
+        tol_tau=np.broadcast_to(np.asarray(section.get('tol_tau', 5.0), float), (n,)).copy(),
+        tol_base_attitude=_deg_or_rad(section, 'tol_base_attitude', 3, 0.02),
+    ).validated(n)
+
+
+def parse_payload(section: dict) -> Payload:
+    """Payload from a config section."""
+    coeffs = section.get('coefficients', {})
+    rpy = np.asarray(section.get('orientation_rpy', [0.0, 0.0, 0.0]), dtype=float)
+    return Payload(
+        mass=section.get('nominal_mass', 0.0),
+        principal_inertia=section.get('principal_inertia', [0.0, 0.0, 0.0]),
+        com=section.get('com', [0.0, 0.0, 0.0]),
+        rotation=pin.rpy.rpyToMatrix(*rpy),
+        coefficients=tuple(coeffs.get(k, [0.0, 1.0]) for k in 'xyz'))
+
+
+@dataclass
+class Scenario:
+    """Everything a default request needs: the system and the task/payload/limit defaults."""
+
+    name: str
+    description: str
+    system: FreeFloatingManipulator
+    payload: Payload
+    limits: ConstraintLimits
+    search: SearchSettings
+    task_defaults: dict[str, Any]
+    named_configurations: dict[str, np.ndarray]
+    ik: dict[str, Any] = field(default_factory=dict)
+    pso: dict[str, Any] = field(default_factory=dict)
+    model_file: str = ''
+
+    @property
+    def ee_pose_ini(self) -> pin.SE3:
+        """Default x_e_ini."""
+        return pose_from_vector(self.task_defaults['ee_pose_ini'])
+
+    @property
+    def ee_pose_des(self) -> pin.SE3:
+        """Default x_e_des."""
+        return pose_from_vector(self.task_defaults['ee_pose_des'])
+
+    @property
+    def base_pose_ini(self) -> pin.SE3:
+        """Default x_b_ini."""
+        return pose_from_vector(self.task_defaults.get('base_pose_ini', [0.0] * 6))
+
+    def configuration(self, name: str) -> np.ndarray:
+        """A named initial configuration (rad)."""
+        if name not in self.named_configurations:
+            raise KeyError(f'task.named_configuration: unknown {name!r}; known: '
+                           f'{sorted(self.named_configurations)}')
+        return self.named_configurations[name].copy()
+
+    def task(self, q_ini: np.ndarray | None = None, **overrides: Any) -> TrackingTask:
+        """Default task from ``q_ini`` (default: the default named configuration)."""
+        d = self.task_defaults
+        if q_ini is None:
+            q_ini = self.configuration(d.get('default_configuration', 'A'))
+        kw: dict[str, Any] = dict(
+            q_ini=np.asarray(q_ini, dtype=float), ee_pose_des=self.ee_pose_des,
+            base_pose_ini=self.base_pose_ini, total_time=float(d.get('total_time', 80.0)),
+            accel_time=float(d.get('accel_time', 20.0)),
+            decel_time=float(d.get('decel_time', 20.0)),
+            dt=float(d.get('control_period', 0.1)),
+            mode=TrackingMode(int(d.get('tracking_mode', 1))),
+            feedback_gain=float(d.get('feedback_gain', 0.0)))
+        kw.update(overrides)
+        return TrackingTask(**kw)
+
+
+def build_system(model_section: dict, base_dir: Path | None = None) -> tuple[Any, str]:
+    """Build the manipulator from ``model: {file, base_inertia_scale}`` (YAML DH or URDF)."""
+    name = str(model_section.get('file', 'paper_7dof.yaml'))
+    p = Path(name)
+    if not p.is_absolute():
+        p = (base_dir or share_dir() / 'models') / p
+    if not p.is_file():
+        raise ModelError(f'model.file: no such file {str(p)!r}')
+    scale = float(model_section.get('base_inertia_scale', 1.0))
+    if not (math.isfinite(scale) and scale > 0):
+        raise ModelError('model.base_inertia_scale: must be > 0')
+    if p.suffix == '.urdf':
+        model = build_model_from_urdf(p, model_section.get('end_effector_frame', 'ee_link'))
+        base = model.inertias[1]
+        model.inertias[1] = pin.Inertia(base.mass, base.lever, base.inertia * scale)
+    else:
+        desc = load_description(p)
+        desc.base.inertia = desc.base.inertia * scale
+        model = build_model(desc)
+    return FreeFloatingManipulator(model), str(p)
+
+
+def load_scenario(path: str | Path = 'paper') -> Scenario:
+    """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``)."""
+    cfg = load_config_dict(path)
+    system, model_file = build_system(cfg.get('model', {}))
+    n = system.n
+    named = {k: np.radians(np.asarray(v, dtype=float))
+             for k, v in (cfg.get('named_configurations_deg') or {}).items()}
+    named.update({k: np.asarray(v, dtype=float)
+                  for k, v in (cfg.get('named_configurations') or {}).items()})
+    for k, v in named.items():
+        if v.shape != (n,):
+            raise ModelError(f'named_configurations.{k}: expected {n} angles')
+    s = cfg.get('search', {})
+    return Scenario(
+        name=str(cfg.get('scenario', Path(cfg['_path']).stem)),
+        description=str(cfg.get('description', '')).strip(), system=system,
+        payload=parse_payload(cfg.get('payload', {})),
+        limits=parse_limits(cfg.get('limits', {}), n),
+        search=SearchSettings(float(s.get('initial_step', 0.02)),
+                              int(s.get('max_refinements', 15)),
+                              float(s.get('lambda_upper', 1.0))).validated(),
+        task_defaults=dict(cfg.get('task', {})), named_configurations=named,
+        ik=dict(cfg.get('ik', {})), pso=dict(cfg.get('pso', {})), model_file=model_file)

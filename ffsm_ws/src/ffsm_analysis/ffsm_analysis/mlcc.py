@@ -1,0 +1,178 @@
+"""Maximum load-carrying capacity by repeated line search (Section 3.3, Fig. 2, Eqs. 14-21).
+
+The search is written against a ``evaluate(lam) -> Evaluation`` callable so that it can be tested
+on synthetic constraint functions and used with the tracking simulation alike:
+
+* D = 1: from ``lambda_0 = lambda_upper`` (normally 1) downward with step ``d_lambda`` until a
+  feasible coefficient is met; none down to 0 -> "incompetent";
+* D = 2, 3, ...: in the bracket [lambda(p_{D-1}), lambda(p_{D-1} - 1)] (feasible below,
+  infeasible above) with step ``2^-(D-1) d_lambda`` downward from the infeasible end;
+* stop when the newest feasible coefficient lies in S_1 and S_2 (within the Eq. 21 tolerances
+  of a constraint boundary), or after ``max_refinements`` refinements.
+
+S_2 is ambiguous in the paper: Eq. 21 is a disjunction over *all* constraints, so a constraint that
+sits near its limit at every lambda (e.g. a joint rate of 0.96 deg/s against 1 deg/s at lambda = 0)
+would end the search at the first feasible point however far the feasible region extends above
+it.  ``near_boundary(best, upper)`` therefore tests S_2 on the constraint violated at the
+infeasible end of the bracket, the one whose boundary the bracket straddles (``mlcc.py``
+:func:`evaluate_mlcc`); the synthetic form used in tests is the plain flag of :class:`Evaluation`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import time
+from typing import Any
+
+
+@dataclass
+class Evaluation:
+    """Outcome of one coefficient: feasible (S_1), near a boundary (S_2), and any detail."""
+
+    lam: float
+    feasible: bool
+    near_boundary: bool
+    detail: Any = None
+
+
+@dataclass
+class SearchSettings:
+    """Initial step d_lambda, maximum refinements D_max - 1 and the start value lambda_0."""
+
+    initial_step: float = 0.02
+    max_refinements: int = 15
+    lambda_upper: float = 1.0
+
+    def validated(self) -> SearchSettings:
+        """Check ranges; raise ``ValueError`` naming the field."""
+        if not (0.0 < self.initial_step <= 1.0):
+            raise ValueError(f'search.initial_step: must be in (0, 1], got {self.initial_step}')
+        if not (0 <= int(self.max_refinements) <= 60):
+            raise ValueError('search.max_refinements: must be in [0, 60]')
+        if not (0.0 < self.lambda_upper <= 1.0):
+            raise ValueError(f'search.lambda_upper: must be in (0, 1], got {self.lambda_upper}')
+        return self
+
+
+@dataclass
+class SearchResult:
+    """lambda_max and the search trace."""
+
+    competent: bool
+    lambda_max: float
+    best: Evaluation | None
+    evaluations: int
+    refinements: int
+    converged: bool                      # final feasible point satisfies Eq. 21
+    trace: list[Evaluation] = field(default_factory=list)
+    compute_time: float = 0.0
+
+
+def repeated_line_search(
+        evaluate: Callable[[float], Evaluation], settings: SearchSettings | None = None,
+        near_boundary: Callable[[Evaluation, Evaluation], bool] | None = None) -> SearchResult:
+    """Largest feasible payload coefficient in [0, lambda_upper] (Section 3.3).
+
+    ``near_boundary(best, upper)`` decides S_2 for the feasible ``best`` given the infeasible
+    bracket end ``upper``; by default ``best.near_boundary``.
+    """
+    st = (settings or SearchSettings()).validated()
+    near = near_boundary or (lambda best, upper: best.near_boundary)
+    t0 = time.perf_counter()
+    trace: list[Evaluation] = []
+
+    def ev(lam: float) -> Evaluation:
+        e = evaluate(lam)
+        trace.append(e)
+        return e
+
+    def done(competent: bool, best: Evaluation | None, refinements: int,
+             converged: bool) -> SearchResult:
+        return SearchResult(competent, best.lam if best else 0.0, best, len(trace), refinements,
+                            converged, trace, time.perf_counter() - t0)
+
+    # D = 1: coarse descent from lambda_0.
+    step = st.initial_step
+    k = 0
+    upper: Evaluation | None = None
+    best = None
+    while True:
+        lam = max(st.lambda_upper - k * step, 0.0)
+        e = ev(lam)
+        if e.feasible:
+            best = e
+            break
+        if lam <= 0.0:
+            return done(False, None, 0, False)
+        upper = e
+        k += 1
+    if upper is None:
+        return done(True, best, 0, True)        # feasible at lambda_0: the full payload
+    if near(best, upper):
+        return done(True, best, 0, True)
+    # D >= 2: refine inside [best, upper] with halved steps.
+    for d in range(1, st.max_refinements + 1):
+        step = st.initial_step * 2.0 ** (-d)
+        lam = upper.lam - step
+        while lam > best.lam + 1e-15:
+            e = ev(lam)
+            if e.feasible:
+                best = e
+                break
+            upper = e
+            lam -= step
+        if near(best, upper):
+            return done(True, best, d, True)
+    return done(True, best, st.max_refinements, False)
+
+
+@dataclass
+class MlccResult:
+    """MLCC of one task and joint path (Eqs. 15-16) with the motion at lambda_max."""
+
+    competent: bool
+    lambda_max: float
+    payload_mass: float                  # kg, m_MLCC = lambda_max m_load
+    payload_inertia: Any                 # 3x3 kg m^2, I_MLCC = diag(c(lambda_max)) I_load
+    binding: tuple                       # (ConstraintKind, index, time, value, limit)
+    tau_max: float                       # N m
+    phi_b_max: float                     # rad
+    motion: Any                          # TrackingResult at lambda_max (or at 0 if incompetent)
+    evaluations: int
+    refinements: int
+    converged: bool
+    compute_time: float                  # s
+    trace: list[Evaluation] = field(default_factory=list)
+
+
+def evaluate_mlcc(tracker: Any, payload: Any,
+                  settings: SearchSettings | None = None) -> MlccResult:
+    """MLCC of ``tracker``'s task for ``payload`` (Fig. 2): line search over tracking runs."""
+
+    def evaluate(lam: float) -> Evaluation:
+        r = tracker.simulate(payload, lam, early_exit=True)
+        return Evaluation(lam, r.feasible, r.feasible and r.near_boundary(), r)
+
+    def near(best: Evaluation, upper: Evaluation) -> bool:
+        v = upper.detail.violation
+        if v is None:
+            return best.near_boundary
+        return best.detail.near_boundary(v.kind, v.index)
+
+    sr = repeated_line_search(evaluate, settings, near)
+    motion = sr.best.detail if sr.best is not None else sr.trace[-1].detail
+    lam = sr.lambda_max
+    return MlccResult(
+        competent=sr.competent, lambda_max=lam, payload_mass=payload.mass_of(lam),
+        payload_inertia=payload.inertia_matrix_of(lam), binding=motion.binding(),
+        tau_max=motion.tau_max, phi_b_max=motion.phi_b_max, motion=motion,
+        evaluations=sr.evaluations, refinements=sr.refinements, converged=sr.converged,
+        compute_time=sr.compute_time, trace=sr.trace)
+
+
+def check_feasibility(tracker: Any, payload: Any, lam: float) -> Any:
+    """Feasibility of one known payload (coefficient ``lam``) with full constraint margins."""
+    if not (0.0 <= lam <= 1.0):
+        raise ValueError(f'lambda: payload coefficient must be in [0, 1], got {lam}')
+    return tracker.simulate(payload, lam, early_exit=False)

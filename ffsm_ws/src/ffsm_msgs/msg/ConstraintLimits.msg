@@ -1,0 +1,16 @@
+# Feasibility limits of the motion. Joint arrays are in TaskDefinition.joint_names
+# order. SI units, radians. Empty arrays / all-zero fixed arrays => node default.
+
+float64[] q_min              # joint angle lower limits [rad]
+float64[] q_max              # joint angle upper limits [rad]
+float64[] qdot_max           # absolute joint rate limits [rad/s]
+float64[] tau_min            # joint torque lower limits [N m]
+float64[] tau_max            # joint torque upper limits [N m]
+float64[3] base_attitude_max # absolute base attitude limit per Euler axis [rad]
+
+# Boundary tolerances of Eq. 21 (a value within tolerance of a limit counts as
+# binding at the boundary). Empty / all zero => node default.
+float64[] tol_q                # [rad]
+float64[] tol_qdot             # [rad/s]
+float64[] tol_tau              # [N m]
+float64[3] tol_base_attitude   # [rad]

@@ -1,0 +1,10 @@
+# Minimum over the path of (limit - |value|) per constraint family, SI units;
+# negative => violated. Zero-length arrays => not computed.
+
+float64 joint_angle     # [rad]
+float64 joint_rate      # [rad/s]
+float64 joint_torque    # [N m]
+float64 base_attitude   # [rad]
+
+float64[] per_joint_torque_peak   # peak |tau_i| over the path per joint [N m]
+float64[] per_joint_rate_peak     # peak |qdot_i| over the path per joint [rad/s]

@@ -1,0 +1,51 @@
+# Task of the free-floating space manipulator for one load-carrying capacity analysis.
+#
+# Conventions: SI units, angles in radians, frames per REP 103 (x forward, y left,
+# z up, right-handed). Poses are expressed in the inertial frame. Any empty array,
+# empty string or zero duration means "use the node's configured default".
+
+# Tracking modes (paper Sec. 3).
+uint8 MODE_DEFAULT=0                         # use the node's configured default mode
+uint8 MODE_POSE=1                            # type 1: continuous end-effector pose tracking
+uint8 MODE_POSITION_FIXED_BASE_ATTITUDE=2    # type 2: position tracking, zero base attitude disturbance
+uint8 MODE_POSITION_BASE_ATTITUDE_PROFILE=3  # type 3: position tracking, base attitude follows a profile
+
+# Joint names of the manipulator. Empty => model joint order; otherwise it must
+# equal the model's joint names (same order is used for every joint array below).
+string[] joint_names
+
+# Named initial configuration from the node config (e.g. 'A' or 'B').
+# Used only when q_ini is empty. Empty => node default.
+string named_configuration
+
+# Initial joint configuration q_ini [rad]. Empty => named_configuration, or, when
+# that is empty too and ee_pose_ini is given, inverse kinematics from q_seed.
+float64[] q_ini
+
+# IK seed configuration q_r of Eq. 22 [rad]. Empty => node default seed.
+float64[] q_seed
+
+# Base frame pose in the inertial frame at t0 [m, unit quaternion]. Empty => node default.
+geometry_msgs/Pose[<=1] base_pose_ini
+
+# Initial end-effector pose x_e_ini in the inertial frame [m, unit quaternion];
+# target of the IK when q_ini is empty. Empty => forward kinematics of q_ini.
+geometry_msgs/Pose[<=1] ee_pose_ini
+
+# Desired final end-effector pose x_e_des in the inertial frame [m, unit quaternion].
+# Empty => node default.
+geometry_msgs/Pose[<=1] ee_pose_des
+
+# Trapezoidal timing profile [s]. Zero => node default.
+builtin_interfaces/Duration total_time      # t_f - t0
+builtin_interfaces/Duration accel_time      # acceleration phase duration
+builtin_interfaces/Duration decel_time      # deceleration phase duration
+builtin_interfaces/Duration control_period  # sampling / integration period
+
+# One of the MODE_* constants. MODE_DEFAULT (0) => node default.
+uint8 tracking_mode
+
+# Mode 3 only: base attitude at t_f in the inertial frame (unit quaternion),
+# interpolated from the initial base attitude with the same trapezoidal profile.
+# Empty => node default.
+geometry_msgs/Quaternion[<=1] base_attitude_final

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Run colcon test on ffsm_ws and fail on any test failure or when no test ran.
+#   extra arguments are passed to colcon test (e.g. --packages-select ffsm_analysis)
+set -euo pipefail
+REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+WS="${REPO_ROOT}/ffsm_ws"
+
+# shellcheck source=env.sh
+source "${WS}/tools/env.sh"
+cd "${WS}"
+
+rm -rf build/*/pytest.xml build/*/test_results
+colcon test --base-paths src --event-handlers console_direct+ summary+ \
+  "$@"
+
+set +e
+results="$(colcon test-result --test-result-base build --verbose)"
+result_rc=$?
+set -e
+echo "${results}"
+
+summary="$(grep -E '^Summary: [0-9]+ tests' <<<"${results}" | tail -n1)"
+if [[ -z "${summary}" ]]; then
+  echo "[test] FAILED: no 'Summary:' line from colcon test-result" >&2
+  exit 1
+fi
+re='^Summary: ([0-9]+) tests?, ([0-9]+) errors?, ([0-9]+) failures?'
+if [[ ! "${summary}" =~ ${re} ]]; then
+  echo "[test] FAILED: cannot parse '${summary}'" >&2
+  exit 1
+fi
+tests="${BASH_REMATCH[1]}" errors="${BASH_REMATCH[2]}" failures="${BASH_REMATCH[3]}"
+if [[ "${tests}" -eq 0 ]]; then
+  echo "[test] FAILED: no test was collected" >&2
+  exit 1
+fi
+if [[ "${result_rc}" -ne 0 || "${errors}" -ne 0 || "${failures}" -ne 0 ]]; then
+  echo "[test] FAILED: ${summary}" >&2
+  exit 1
+fi
+echo "[test] OK: ${summary}"
