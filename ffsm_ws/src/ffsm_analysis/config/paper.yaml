@@ -54,6 +54,6 @@ pso:
   generations: 100
   c1: 2.0
   c2: 2.0
-  inertia_weight: 0.729
+  inertia_weight: [0.9, 0.4]     # Shi-Eberhart linearly decreasing schedule (see pso.py)
   velocity_clamp: 0.2
   seed: 1

@@ -176,10 +176,20 @@ def build_system(model_section: dict, base_dir: Path | None = None) -> tuple[Any
     return FreeFloatingManipulator(model), str(p)
 
 
-def load_scenario(path: str | Path = 'paper') -> Scenario:
-    """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``)."""
+def load_scenario(path: str | Path = 'paper', robot_description: str = '') -> Scenario:
+    """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``).
+
+    A non-empty ``robot_description`` (URDF XML text, root link = base) replaces the
+    scenario's model file, as a ``robot_description`` parameter does for ROS nodes.
+    """
     cfg = load_config_dict(path)
-    system, model_file = build_system(cfg.get('model', {}))
+    model_section = dict(cfg.get('model', {}))
+    if robot_description.strip():
+        model = build_model_from_urdf(robot_description,
+                                      model_section.get('end_effector_frame', 'ee_link'))
+        system, model_file = FreeFloatingManipulator(model), 'robot_description'
+    else:
+        system, model_file = build_system(model_section)
     n = system.n
     named = {k: np.radians(np.asarray(v, dtype=float))
              for k, v in (cfg.get('named_configurations_deg') or {}).items()}

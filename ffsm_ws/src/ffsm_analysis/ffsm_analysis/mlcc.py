@@ -163,9 +163,20 @@ def evaluate_mlcc(tracker: Any, payload: Any,
     sr = repeated_line_search(evaluate, settings, near)
     motion = sr.best.detail if sr.best is not None else sr.trace[-1].detail
     lam = sr.lambda_max
+    # Binding constraint: the one violated at the smallest infeasible lambda above lambda_max
+    # (it keeps the payload from growing), reported with its worst value at lambda_max.
+    above = [e for e in sr.trace if not e.feasible and e.lam > lam]
+    if not sr.competent:
+        v = motion.violation
+        binding = (v.kind, v.index, v.time, v.value, v.limit)
+    elif above and above[-1].detail.violation is not None:
+        v = min(above, key=lambda e: e.lam).detail.violation
+        binding = motion.peak(v.kind, v.index)
+    else:
+        binding = motion.binding()
     return MlccResult(
         competent=sr.competent, lambda_max=lam, payload_mass=payload.mass_of(lam),
-        payload_inertia=payload.inertia_matrix_of(lam), binding=motion.binding(),
+        payload_inertia=payload.inertia_matrix_of(lam), binding=binding,
         tau_max=motion.tau_max, phi_b_max=motion.phi_b_max, motion=motion,
         evaluations=sr.evaluations, refinements=sr.refinements, converged=sr.converged,
         compute_time=sr.compute_time, trace=sr.trace)

@@ -258,13 +258,21 @@ def load_description(path: str | Path) -> RobotDescription:
         return parse_description(yaml.safe_load(f))
 
 
+def make_frame(name: str, joint: int, placement: pin.SE3, ftype: pin.FrameType) -> pin.Frame:
+    """A frame on ``joint``; works with Pinocchio 4 and with 2.x/3.x (explicit parent frame)."""
+    try:
+        return pin.Frame(name, joint, placement, ftype)
+    except Exception:  # noqa: BLE001 - Boost.Python signature mismatch on older Pinocchio
+        return pin.Frame(name, joint, 0, placement, ftype)
+
+
 def build_model(desc: RobotDescription) -> pin.Model:
     """Build the Pinocchio model: free-flyer base, revolute (RZ) arm joints, ``ee`` frame."""
     model = pin.Model()
     model.name = desc.name
     parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), BASE_JOINT)
     model.appendBodyToJoint(parent, desc.base.to_pin(), pin.SE3.Identity())
-    model.addFrame(pin.Frame('base_link', parent, pin.SE3.Identity(), pin.FrameType.BODY))
+    model.addFrame(make_frame('base_link', parent, pin.SE3.Identity(), pin.FrameType.BODY))
     for i, (j, placement) in enumerate(zip(desc.joints, desc.joint_placements(), strict=False)):
         parent = model.addJoint(
             parent, pin.JointModelRZ(), placement, j.name,
@@ -272,8 +280,9 @@ def build_model(desc: RobotDescription) -> pin.Model:
             np.array([j.lower]), np.array([j.upper]))
         model.appendBodyToJoint(parent, desc.link_inertia_placement(i).act(j.link.to_pin()),
                                 pin.SE3.Identity())
-        model.addFrame(pin.Frame(f'link{i + 1}', parent, pin.SE3.Identity(), pin.FrameType.BODY))
-    model.addFrame(pin.Frame(EE_FRAME, parent, desc.ee_placement(), pin.FrameType.OP_FRAME))
+        model.addFrame(make_frame(f'link{i + 1}', parent, pin.SE3.Identity(),
+                                  pin.FrameType.BODY))
+    model.addFrame(make_frame(EE_FRAME, parent, desc.ee_placement(), pin.FrameType.OP_FRAME))
     model.gravity = pin.Motion.Zero()
     return model
 
@@ -334,7 +343,7 @@ def build_model_from_urdf(urdf: str | Path, ee_frame: str = 'ee_link') -> pin.Mo
     if not model.existFrame(ee_frame):
         raise ModelError(f'end_effector_frame: URDF has no frame {ee_frame!r}')
     f = model.frames[model.getFrameId(ee_frame)]
-    model.addFrame(pin.Frame(EE_FRAME, f.parentJoint, f.placement, pin.FrameType.OP_FRAME))
+    model.addFrame(make_frame(EE_FRAME, f.parentJoint, f.placement, pin.FrameType.OP_FRAME))
     for jid in range(2, model.njoints):
         if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
             raise ModelError(f'robot_description: joint {model.names[jid]!r} is not a 1-DOF joint')

@@ -98,6 +98,18 @@ class TrackingResult:
     ee_error: np.ndarray        # (k, 2) [position m, orientation rad]
     limits: ConstraintLimits
     complete: bool              # True when every sample was simulated
+    base_twist_local: np.ndarray | None = None   # (k, 6) Pinocchio local base twist [v; w]
+
+    def base_velocity(self) -> np.ndarray:
+        """(k, 6) inertial base twist ``[v_b; w_b]`` (Eq. 12), from the local twist."""
+        out = np.zeros((self.times.size, 6))
+        if self.base_twist_local is None:
+            return out
+        for i, xyzquat in enumerate(self.base):
+            r = pin.Quaternion(xyzquat[6], xyzquat[3], xyzquat[4], xyzquat[5]).toRotationMatrix()
+            out[i, :3] = r @ self.base_twist_local[i, :3]
+            out[i, 3:] = r @ self.base_twist_local[i, 3:]
+        return out
 
     @property
     def tau_max(self) -> float:
@@ -136,6 +148,26 @@ class TrackingResult:
         t = tests[kind]
         return bool(t[index] if index >= 0 else np.any(t))
 
+    def peak(self, kind: ConstraintKind, index: int) -> tuple:
+        """``(kind, index, time, value, limit)`` of one constraint's worst sample in this run."""
+        lim = self.limits
+        if kind == ConstraintKind.JOINT_RATE:
+            series, limit = np.abs(self.qdot[:, index]), lim.qdot_max[index]
+        elif kind == ConstraintKind.BASE_ATTITUDE:
+            series, limit = np.abs(self.base_euler[:, index]), lim.base_attitude_max[index]
+        elif kind in (ConstraintKind.JOINT_ANGLE, ConstraintKind.JOINT_TORQUE):
+            x = self.q if kind == ConstraintKind.JOINT_ANGLE else self.tau
+            lo_lim, hi_lim = ((lim.q_min, lim.q_max) if kind == ConstraintKind.JOINT_ANGLE
+                              else (lim.tau_min, lim.tau_max))
+            lo, hi = x[:, index] - lo_lim[index], hi_lim[index] - x[:, index]
+            k = int(np.argmin(np.minimum(lo, hi)))
+            limit = hi_lim[index] if hi[k] <= lo[k] else lo_lim[index]
+            return kind, index, float(self.times[k]), float(x[k, index]), float(limit)
+        else:
+            return kind, index, math.nan, math.nan, math.nan
+        k = int(np.argmax(series))
+        return kind, index, float(self.times[k]), float(series[k]), float(limit)
+
     def binding(self) -> tuple[ConstraintKind, int, float, float, float]:
         """Constraint closest to its boundary, scored by margin / tolerance.
 
@@ -152,27 +184,7 @@ class TrackingResult:
         score, kind = min(((s.min(), k) for s, k in scored), key=lambda x: x[0])
         idx = int(np.argmin(dict((k, s) for s, k in scored)[kind]))
         del score
-        if kind == ConstraintKind.JOINT_RATE:
-            series, limit = np.abs(self.qdot[:, idx]), lim.qdot_max[idx]
-        elif kind == ConstraintKind.BASE_ATTITUDE:
-            series, limit = np.abs(self.base_euler[:, idx]), lim.base_attitude_max[idx]
-        elif kind == ConstraintKind.JOINT_ANGLE:
-            lo = self.q[:, idx] - lim.q_min[idx]
-            hi = lim.q_max[idx] - self.q[:, idx]
-            k = int(np.argmin(np.minimum(lo, hi)))
-            near_hi = hi[k] <= lo[k]
-            value = self.q[k, idx]
-            return kind, idx, float(self.times[k]), float(value), float(
-                lim.q_max[idx] if near_hi else lim.q_min[idx])
-        else:
-            lo = self.tau[:, idx] - lim.tau_min[idx]
-            hi = lim.tau_max[idx] - self.tau[:, idx]
-            k = int(np.argmin(np.minimum(lo, hi)))
-            near_hi = hi[k] <= lo[k]
-            return kind, idx, float(self.times[k]), float(self.tau[k, idx]), float(
-                lim.tau_max[idx] if near_hi else lim.tau_min[idx])
-        k = int(np.argmax(series))
-        return kind, idx, float(self.times[k]), float(series[k]), float(limit)
+        return self.peak(kind, idx)
 
 
 class TrajectoryTracker:
@@ -231,6 +243,7 @@ class TrajectoryTracker:
         qfull = np.zeros((k_tot, 7 + n))
         qd_arr = np.zeros((k_tot, n))
         m_arr = np.zeros((k_tot, nv, nv))
+        vb_arr = np.zeros((k_tot, 6))
         h_arr = np.zeros((k_tot, nv))
         checker = _BlockChecker(self, k_tot)
         q = self.q0.copy()
@@ -269,6 +282,7 @@ class TrajectoryTracker:
             v[6:] = qd
             v[:6] = -(j_bm @ qd)
             qd_arr[i] = qd
+            vb_arr[i] = v[:6]
             m_arr[i] = m
             h_arr[i] = pin.nonLinearEffects(model, data, q, v)
             done = i + 1
@@ -294,7 +308,8 @@ class TrajectoryTracker:
             feasible=feasible, violation=violation, times=path.times[:k].copy(),
             q=qfull[:k, 7:].copy(), qdot=qd_arr[:k], qddot=checker.qdd[:k], tau=checker.tau[:k],
             base=qfull[:k, :7].copy(), base_euler=checker.euler[:k],
-            ee_error=np.full((k, 2), np.nan), limits=self.limits, complete=complete)
+            ee_error=np.full((k, 2), np.nan), limits=self.limits, complete=complete,
+            base_twist_local=vb_arr[:k])
         if feasible or not early_exit:
             res.ee_error = self.tracking_error(res)
         return res

@@ -1,0 +1,110 @@
+"""Maximum-payload initial configuration by PSO (Section 4): the paper's full run, timed.
+
+Run from the package root::
+
+    python benchmarks/bench_pso.py --scenario variant_base_inertia --workers 0
+    python benchmarks/bench_pso.py --particles 10 --generations 3        # a quick look
+    python benchmarks/bench_pso.py --minimize                            # contrast run (config. B)
+    python benchmarks/bench_pso.py --scheduler tcp://host:8786           # dask.distributed
+
+Prints per-generation progress, then the best lambda_max, q_r and q_ini (deg), evaluation counts,
+the wall time and the best-per-generation history (Figs. 4-5); ``--json OUT`` writes them too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+try:
+    import ffsm_analysis  # noqa: F401
+except ImportError:
+    sys.path.insert(0, str(ROOT))
+
+from ffsm_analysis.initial_configuration import optimize_initial_configuration  # noqa: E402
+from ffsm_analysis.parallel import make_executor, scenario_key  # noqa: E402
+
+
+def _deg(q: np.ndarray | None) -> list[float] | None:
+    return None if q is None else [round(float(v), 4) for v in np.degrees(q)]
+
+
+def _num(v: float) -> float | None:
+    return None if not math.isfinite(v) else float(v)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse arguments, run the swarm, print (and optionally write) the summary."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--scenario', default='paper',
+                    help='paper | variant_base_inertia | a scenario YAML path')
+    ap.add_argument('--particles', type=int, default=100)
+    ap.add_argument('--generations', type=int, default=100)
+    ap.add_argument('--seed', type=int, default=None, help='default: the scenario pso.seed')
+    ap.add_argument('--workers', type=int, default=0, help='0: all cores, 1: serial')
+    ap.add_argument('--minimize', action='store_true', help='contrast run: smallest MLCC')
+    ap.add_argument('--scheduler', default='', metavar='ADDRESS',
+                    help='dask.distributed scheduler address (overrides --workers)')
+    ap.add_argument('--update', choices=('standard', 'paper'), default=None,
+                    help='position update: standard x+v_{k+1} or as printed x+v_k')
+    ap.add_argument('--dt', type=float, default=None,
+                    help='override the control period (s) to cut the cost of one MLCC')
+    ap.add_argument('--json', default='', metavar='OUT', help='write the summary as JSON')
+    a = ap.parse_args(argv)
+
+    settings: dict = {'particles': a.particles, 'generations': a.generations}
+    if a.seed is not None:
+        settings['seed'] = a.seed
+    if a.update:
+        settings['update'] = a.update
+    overrides = {'dt': a.dt} if a.dt else None
+    scenario = scenario_key(a.scenario)
+
+    def progress(gen: int, lam: float, evals: int, elapsed: float) -> None:
+        print(f'generation {gen:4d}: best lambda_max {lam:.6g}  evaluations {evals:6d}  '
+              f'{elapsed:8.1f} s', flush=True)
+
+    with make_executor(a.workers, a.scheduler, scenario=scenario) as ex:
+        print(f'{type(ex).__name__} with {ex.workers} worker(s); scenario {scenario}; '
+              f'{a.particles} particles x {a.generations} generations', flush=True)
+        r = optimize_initial_configuration(scenario, settings, ex, progress,
+                                           minimize=a.minimize, task_overrides=overrides)
+
+    binding = None if r.mlcc is None else getattr(r.mlcc.binding[0], 'name', r.mlcc.binding[0])
+    per_eval = r.wall_time / max(r.evaluations, 1)
+    summary = {
+        'scenario': r.scenario, 'minimize': r.minimize, 'workers': ex.workers,
+        'particles': r.settings.particles, 'generations': r.settings.generations,
+        'generations_done': r.generations_done, 'canceled': r.canceled,
+        'settings': {k: v for k, v in vars(r.settings).items()},
+        'lambda_best': _num(r.lambda_best),
+        'payload_mass': None if r.mlcc is None else r.mlcc.payload_mass,
+        'binding': binding,
+        'q_r_best_deg': _deg(r.q_r_best), 'q_ini_best_deg': _deg(r.q_ini_best),
+        'evaluations': r.evaluations, 'mlcc_evaluations': r.mlcc_evaluations,
+        'ik_failures': r.ik_failures, 'cache_hits': r.cache_hits,
+        'wall_time_s': r.wall_time, 'wall_per_particle_s': per_eval,
+        'history': [_num(h) for h in r.history],
+    }
+    print(f'best lambda_max   : {r.lambda_best:.6g}'
+          + (f'  (m = {r.mlcc.payload_mass:.6g} kg, binding {binding})'
+             if r.mlcc is not None else ''))
+    print(f'best q_r   (deg)  : {summary["q_r_best_deg"]}')
+    print(f'best q_ini (deg)  : {summary["q_ini_best_deg"]}')
+    print(f'evaluations       : {r.evaluations} particles ({r.cache_hits} cached), '
+          f'{r.mlcc_evaluations} tracking runs, {r.ik_failures} IK failures')
+    print(f'wall time         : {r.wall_time:.2f} s ({per_eval:.3f} s per particle evaluation)')
+    print(f'history           : {[round(h, 6) for h in r.history]}')
+    if a.json:
+        Path(a.json).write_text(json.dumps(summary, indent=2, default=str), encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,231 @@
+"""Maximum-payload initial configuration by particle swarm optimization (Section 4, Eqs. 22-25).
+
+Step 2 of Section 4, for each particle (a seed q_r of the joint angles):
+
+1. solve the IK of Eqs. 22-23 from q_r to the fixed end-effector pose x_e_ini -> q_ini;
+2. compute the MLCC lambda_max of the task started from q_ini (Fig. 2);
+3. fitness ``-lambda_max`` (Eq. 24, maximizing lambda_max as a minimization).
+
+Fitness values (smaller is better; the ranking is always competent < incompetent < IK failure):
+
+=====================  ===================  ==========================================
+seed outcome           maximize (default)   ``minimize=True`` (contrast run, config. B)
+=====================  ===================  ==========================================
+competent, lambda_max  ``-lambda_max``      ``+lambda_max``
+incompetent            ``0.0`` (= -0)       ``INCOMPETENT_MINIMIZE`` (2.0 > any lambda)
+IK failure             ``+inf``             ``+inf``
+=====================  ===================  ==========================================
+
+For the maximum-payload search an incompetent configuration (lambda_max = 0) is naturally the
+worst real value.  In the contrast run that same 0 would be the *minimum*, and the swarm would
+"find" a configuration that cannot do the task at all; incompetent seeds are therefore ranked
+after every competent one (2.0 > lambda_upper <= 1), and IK failures (no configuration at all)
+after those.  A *competent* seed with lambda_max = 0 (the task is feasible only without payload)
+is a genuine configuration and keeps fitness 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+import math
+import os
+import time
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .ik import IkResult, solve_initial_configuration
+from .mlcc import MlccResult, evaluate_mlcc
+from .parallel import Executor, SerialExecutor, cached_scenario, scenario_key
+from .poses import pose_from_vector
+from .pso import PsoSettings, check_bounds, particle_swarm
+from .tracking import TrajectoryTracker
+
+INCOMPETENT_MINIMIZE = 2.0
+IK_FAILURE = math.inf
+POSE_KEYS = ('ee_pose_ini', 'ee_pose_des', 'base_pose_ini')
+
+# callback(generation, best lambda_max so far (nan: none valid yet), evaluations, elapsed) -> stop?
+ProgressCallback = Callable[[int, float, int, float], Any]
+
+
+class SeedEvaluation(NamedTuple):
+    """Outcome of one particle: fitness, lambda_max, IK success, line-search evaluations."""
+
+    fitness: float
+    lambda_max: float
+    ik_ok: bool
+    mlcc_evaluations: int
+
+
+def fitness_value(ik_ok: bool, competent: bool, lambda_max: float, minimize: bool) -> float:
+    """Fitness of one seed (module table; Eq. 24 for competent seeds)."""
+    if not ik_ok:
+        return IK_FAILURE
+    if not competent:
+        return INCOMPETENT_MINIMIZE if minimize else 0.0
+    return float(lambda_max) if minimize else -float(lambda_max)
+
+
+def lambda_of_fitness(f: float, minimize: bool) -> float:
+    """lambda_max of a fitness value; ``nan`` where no valid configuration stands behind it."""
+    if minimize:
+        return float(f) if f <= 1.0 else math.nan
+    return -float(f) + 0.0 if math.isfinite(f) else math.nan
+
+
+def _split_overrides(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, dict]:
+    """IK target x_e_ini, base pose and TrackingTask keyword overrides (pose vectors allowed)."""
+    kw = dict(overrides or {})
+    for key in POSE_KEYS:
+        if key in kw and not hasattr(kw[key], 'homogeneous'):
+            kw[key] = pose_from_vector(kw[key])
+    target = kw.pop('ee_pose_ini', sc.ee_pose_ini)
+    base = kw.get('base_pose_ini', sc.base_pose_ini)
+    return target, base, kw
+
+
+def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | None = None
+               ) -> tuple[IkResult, TrajectoryTracker | None]:
+    """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini."""
+    target, base, kw = _split_overrides(sc, task_overrides)
+    ik = solve_initial_configuration(
+        sc.system, target, np.asarray(q_r, dtype=float), base=base,
+        tolerance=float(sc.ik.get('tolerance', 1e-3)),
+        max_iterations=int(sc.ik.get('max_iterations', 100)))
+    if not ik.success:
+        return ik, None
+    return ik, TrajectoryTracker(sc.system, sc.task(ik.q, **kw), sc.limits)
+
+
+def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
+                  task_overrides: Mapping[str, Any] | None = None) -> SeedEvaluation:
+    """Fitness of seed q_r on this process's copy of ``scenario`` (Step 2 of Section 4).
+
+    Top-level and picklable, for process pools and dask workers; ``task_overrides`` are
+    :class:`~ffsm_analysis.tracking.TrackingTask` fields (``total_time``, ``dt``, ...) plus
+    ``ee_pose_ini`` (IK target), pose vectors allowed.
+    """
+    sc = cached_scenario(scenario)
+    ik, tracker = solve_seed(sc, q_r, task_overrides)
+    if tracker is None:
+        return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
+    res = evaluate_mlcc(tracker, sc.payload, sc.search)
+    return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
+                          float(res.lambda_max), True, int(res.evaluations))
+
+
+@dataclass
+class SeedFitness:
+    """Picklable ``q_r -> SeedEvaluation`` bound to a scenario, direction and task overrides."""
+
+    scenario: str
+    minimize: bool = False
+    task_overrides: dict[str, Any] | None = None
+
+    def __call__(self, q_r: np.ndarray) -> SeedEvaluation:
+        return evaluate_seed(self.scenario, self.minimize, q_r, self.task_overrides)
+
+
+@dataclass
+class OptimizationResult:
+    """Best seed/configuration, its MLCC (recomputed in the master) and run statistics."""
+
+    q_r_best: np.ndarray
+    q_ini_best: np.ndarray | None        # None when every seed failed the IK
+    mlcc: MlccResult | None
+    lambda_best: float                   # nan when no valid configuration was found
+    history: list[float]                 # best lambda_max after each generation (Figs. 4-5)
+    evaluations: int                     # particle evaluations (cache hits included)
+    mlcc_evaluations: int                # line-search (tracking) evaluations of the swarm
+    ik_failures: int
+    wall_time: float                     # s
+    generations_done: int
+    canceled: bool
+    minimize: bool
+    fitness_best: float = math.inf
+    fitness_history: list[float] = field(default_factory=list)
+    cache_hits: int = 0
+    settings: PsoSettings = field(default_factory=PsoSettings)
+    scenario: str = ''
+
+
+def optimize_initial_configuration(
+        scenario_name_or_path: str | os.PathLike,
+        settings: PsoSettings | Mapping[str, Any] | None = None,
+        executor: Executor | None = None, callback: ProgressCallback | None = None, *,
+        minimize: bool = False, bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+        task_overrides: Mapping[str, Any] | None = None, cache: bool = True
+        ) -> OptimizationResult:
+    """Search the seed q_r whose IK configuration q_ini has the largest MLCC (Section 4).
+
+    ``settings``: a :class:`PsoSettings`, or a mapping applied over the scenario's ``pso``
+    section (None: that section as is).  ``bounds`` defaults to the joint limits
+    [q_min, q_max].  ``executor.map`` evaluates each generation (default: serial); results do
+    not depend on it.  ``callback(generation, lambda_best, evaluations, elapsed)`` may return True
+    to stop after the current generation.  ``minimize=True`` is the contrast run (smallest MLCC).
+    ``cache`` skips re-evaluating bit-identical seeds.
+    """
+    t0 = time.perf_counter()
+    key = scenario_key(scenario_name_or_path)
+    sc = cached_scenario(key)
+    if isinstance(settings, PsoSettings):
+        st = settings.validated()
+    else:
+        st = PsoSettings.from_dict(settings, base=PsoSettings.from_dict(sc.pso))
+    n = sc.system.n
+    lo, hi = (sc.system.q_min, sc.system.q_max) if bounds is None else bounds
+    lo, hi = check_bounds(lo, hi)
+    if lo.size != n:
+        raise ValueError(f'bounds: expected {n} joint angles, got {lo.size}')
+    overrides = dict(task_overrides or {})
+    _, _, kw = _split_overrides(sc, overrides)
+    try:                                 # reject bad overrides here, not in every worker
+        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), sc.limits)
+    except TypeError as exc:
+        raise ValueError(f'task_overrides: {exc}') from exc
+    fit = SeedFitness(key, bool(minimize), overrides or None)
+    ex = executor or SerialExecutor()
+
+    seen: dict[bytes, SeedEvaluation] = {}
+    stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
+
+    def map_fn(fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
+        keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
+        todo: dict[bytes, np.ndarray] = {}
+        for k, x in zip(keys, xs, strict=True):
+            if not (cache and k in seen) and k not in todo:
+                todo[k] = x
+        outs = ex.map(fn, list(todo.values()))
+        fresh = dict(zip(todo, outs, strict=True))
+        for out in outs:
+            stats['mlcc'] += out.mlcc_evaluations
+        stats['hits'] += len(xs) - len(todo)
+        if cache:
+            seen.update(fresh)
+        results = [fresh[k] if k in fresh else seen[k] for k in keys]
+        stats['ik_fail'] += sum(not r.ik_ok for r in results)
+        return [r.fitness for r in results]
+
+    def progress(k: int, f: float, evals: int, elapsed: float) -> Any:
+        return callback(k, lambda_of_fitness(f, minimize), evals, elapsed) if callback else None
+
+    pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
+
+    ik, tracker = solve_seed(sc, pr.x_best, overrides)
+    mlcc = evaluate_mlcc(tracker, sc.payload, sc.search) if tracker is not None else None
+    if mlcc is None:
+        lam = math.nan
+    elif not mlcc.competent and minimize:
+        lam = math.nan
+    else:
+        lam = float(mlcc.lambda_max)
+    return OptimizationResult(
+        q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik.success else None, mlcc=mlcc,
+        lambda_best=lam, history=[lambda_of_fitness(f, minimize) for f in pr.history],
+        evaluations=pr.evaluations, mlcc_evaluations=stats['mlcc'],
+        ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
+        generations_done=pr.generations_done, canceled=pr.canceled, minimize=bool(minimize),
+        fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
+        settings=st, scenario=key)

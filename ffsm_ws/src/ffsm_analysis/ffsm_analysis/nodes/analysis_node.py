@@ -1,0 +1,190 @@
+"""Analysis node: MLCC evaluation, payload feasibility and initial-configuration IK services.
+
+Services (``ffsm_msgs``): ``/ffsm/evaluate_mlcc``, ``/ffsm/check_payload_feasibility``,
+``/ffsm/solve_initial_configuration``.  Every MLCC result is published on ``/ffsm/mlcc_result``
+(reliable, transient local: late subscribers get the last one).
+
+Threading: the heavy services share one mutually exclusive callback group (calls are queued and
+served in turn) with their own copy of the model; IK runs in a second group with a second copy,
+so the node answers IK requests while an MLCC is being computed (MultiThreadedExecutor).
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ffsm_msgs.msg import FeasibilityResult, MlccResult
+from ffsm_msgs.srv import CheckPayloadFeasibility, EvaluateMlcc, SolveInitialConfiguration
+
+from ..config import load_scenario
+from ..ik import solve_initial_configuration
+from ..mlcc import check_feasibility, evaluate_mlcc
+from ..tracking import TrajectoryTracker
+from . import conversions as cv
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def error_kind(exc: BaseException) -> int:
+    """Error code for an exception raised while serving a request."""
+    if isinstance(exc, cv.IkFailed):
+        return MlccResult.IK_FAILED
+    if isinstance(exc, ValueError | KeyError):
+        return MlccResult.INVALID_REQUEST
+    return MlccResult.INTERNAL_ERROR
+
+
+class AnalysisNode(Node):
+    """Serves the load-carrying capacity analysis of one scenario."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs.setdefault('namespace', 'ffsm')
+        super().__init__('analysis', **kwargs)
+        self.declare_parameter('scenario', 'paper')
+        self.declare_parameter('robot_description', '')
+        self.declare_parameter('publish_motion_in_result', True)
+        name = self.get_parameter('scenario').value
+        urdf = self.get_parameter('robot_description').value
+        self.compute_scenario = load_scenario(name, urdf)
+        self.ik_scenario = load_scenario(name, urdf)
+        self.scenario_name = self.compute_scenario.name
+        self.compute_group = MutuallyExclusiveCallbackGroup()
+        self.ik_group = MutuallyExclusiveCallbackGroup()
+        self.result_pub = self.create_publisher(MlccResult, 'mlcc_result', LATCHED)
+        self.create_service(EvaluateMlcc, 'evaluate_mlcc', self._evaluate_mlcc,
+                            callback_group=self.compute_group)
+        self.create_service(CheckPayloadFeasibility, 'check_payload_feasibility',
+                            self._check_feasibility, callback_group=self.compute_group)
+        self.create_service(SolveInitialConfiguration, 'solve_initial_configuration',
+                            self._solve_ik, callback_group=self.ik_group)
+        self.get_logger().info(
+            f"scenario '{self.scenario_name}' ({self.compute_scenario.model_file}), "
+            f'{self.compute_scenario.system.n} joints')
+
+    # --- services ----------------------------------------------------------------------------
+    def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
+                       response: EvaluateMlcc.Response) -> EvaluateMlcc.Response:
+        sc = self.compute_scenario
+        t0 = time.perf_counter()
+        try:
+            task = cv.task_from_msg(request.task, sc)
+            payload = cv.payload_from_msgs(request.payload, sc)
+            limits = cv.limits_from_msgs(request.limits, sc)
+            search = cv.search_from_msgs(request.search, sc)
+            res = evaluate_mlcc(TrajectoryTracker(sc.system, task, limits), payload, search)
+            publish_motion = bool(self.get_parameter('publish_motion_in_result').value)
+            msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
+                                 include_motion=request.include_motion or publish_motion)
+            msg.compute_time = cv.sec_to_duration(time.perf_counter() - t0)
+            self.result_pub.publish(msg)
+            if not request.include_motion:
+                msg.motion = type(msg.motion)()
+            response.result = msg
+            self.get_logger().info(
+                f'MLCC: lambda_max = {res.lambda_max:.4f} ({res.payload_mass / 1e3:.2f} t), '
+                f'binding {msg.binding.kind_name} {msg.binding.name}, '
+                f'{res.evaluations} evaluations, {time.perf_counter() - t0:.2f} s')
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            response.result = MlccResult(error_code=self._report(exc, 'evaluate_mlcc'),
+                                         error_msg=str(exc))
+        return response
+
+    def _check_feasibility(self, request: CheckPayloadFeasibility.Request,
+                           response: CheckPayloadFeasibility.Response
+                           ) -> CheckPayloadFeasibility.Response:
+        sc = self.compute_scenario
+        try:
+            task = cv.task_from_msg(request.task, sc)
+            payload = cv.payload_from_msgs(request.payload, sc)
+            limits = cv.limits_from_msgs(request.limits, sc)
+            if not np.isfinite(request.payload_mass) or request.payload_mass < 0.0:
+                raise cv.RequestError('payload_mass: must be finite and >= 0 kg')
+            if request.payload_mass > 0.0:
+                if payload.mass <= 0.0:
+                    raise cv.RequestError('payload_mass: the nominal payload mass is zero')
+                lam = request.payload_mass / payload.mass
+                if lam > 1.0:
+                    raise cv.RequestError(
+                        f'payload_mass: {request.payload_mass} kg exceeds the nominal mass '
+                        f'{payload.mass} kg (lambda = {lam:.3f} > 1)')
+            else:
+                lam = float(request.payload_lambda)
+                if not (0.0 <= lam <= 1.0):
+                    raise cv.RequestError(f'payload_lambda: must be in [0, 1], got {lam}')
+            res = check_feasibility(TrajectoryTracker(sc.system, task, limits), payload, lam)
+            response.result = cv.feasibility_to_msg(res, lam, payload, sc.system.joint_names,
+                                                    request.include_motion)
+        except Exception as exc:  # noqa: BLE001
+            response.result = FeasibilityResult(
+                error_code=self._report(exc, 'check_payload_feasibility'), error_msg=str(exc))
+        return response
+
+    def _solve_ik(self, request: SolveInitialConfiguration.Request,
+                  response: SolveInitialConfiguration.Response
+                  ) -> SolveInitialConfiguration.Response:
+        sc = self.ik_scenario
+        try:
+            bp = cv._optional(request.base_pose, 'base_pose')
+            base = cv.pose_to_se3(bp, 'base_pose') if bp else sc.base_pose_ini
+            ep = cv._optional(request.ee_pose, 'ee_pose')
+            target = cv.pose_to_se3(ep, 'ee_pose') if ep else sc.ee_pose_ini
+            seed = (cv._finite_list(request.q_seed, 'q_seed', sc.system.n)
+                    if len(request.q_seed)
+                    else sc.configuration(sc.task_defaults.get('default_configuration', 'A')))
+            tol = request.tolerance or float(sc.ik.get('tolerance', 1e-3))
+            if not (np.isfinite(tol) and tol > 0):
+                raise cv.RequestError('tolerance: must be > 0')
+            iters = int(request.max_iterations or sc.ik.get('max_iterations', 100))
+            res = solve_initial_configuration(sc.system, target, seed, base, tol, iters)
+            response.success = bool(res.success)
+            response.q_ini = res.q.tolist() if res.success else []
+            response.iterations = int(res.iterations)
+            response.residual_position = float(res.residual_position)
+            response.residual_orientation = float(res.residual_orientation)
+            response.error_code = response.NONE if res.success else response.IK_FAILED
+            response.error_msg = '' if res.success else res.message
+        except Exception as exc:  # noqa: BLE001
+            response.success = False
+            response.error_code = self._report(exc, 'solve_initial_configuration')
+            response.error_msg = str(exc)
+        return response
+
+    def _report(self, exc: BaseException, service: str) -> int:
+        code = error_kind(exc)
+        if code == MlccResult.INTERNAL_ERROR:
+            self.get_logger().error(f'{service}: {exc}\n{traceback.format_exc()}')
+        else:
+            self.get_logger().warning(f'{service}: rejected: {exc}')
+        return code
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the analysis node under a multi-threaded executor."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AnalysisNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()

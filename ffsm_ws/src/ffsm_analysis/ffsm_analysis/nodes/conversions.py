@@ -1,0 +1,343 @@
+"""Conversion between ``ffsm_msgs`` messages and the numerical core (no rclpy here).
+
+Request fields left empty or zero take the scenario's configured default (see the .msg files).
+Every validation error is a ``RequestError`` whose message names the offending field.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Inertia, Pose, Quaternion, Transform, Twist
+import numpy as np
+import pinocchio as pin
+from trajectory_msgs.msg import (
+    JointTrajectory,
+    JointTrajectoryPoint,
+    MultiDOFJointTrajectory,
+    MultiDOFJointTrajectoryPoint,
+)
+
+from ffsm_msgs.msg import (
+    BindingConstraint,
+    ConstraintMargins,
+    FeasibilityResult,
+    MlccResult,
+    MotionPlan,
+    TaskDefinition,
+)
+
+from ..config import Scenario
+from ..constraints import ConstraintKind, ConstraintLimits
+from ..ik import solve_initial_configuration
+from ..mlcc import MlccResult as CoreMlcc
+from ..mlcc import SearchSettings
+from ..payload import Payload
+from ..tracking import AXIS_NAMES, TrackingMode, TrackingResult, TrackingTask
+
+
+class RequestError(ValueError):
+    """A request field is invalid; the message names it."""
+
+
+class IkFailed(RuntimeError):
+    """The initial configuration could not be solved by IK."""
+
+
+# --- scalars and poses -------------------------------------------------------------------------
+def duration_to_sec(d: Duration) -> float:
+    """builtin_interfaces/Duration -> seconds."""
+    return float(d.sec) + 1e-9 * float(d.nanosec)
+
+
+def sec_to_duration(t: float) -> Duration:
+    """Seconds -> builtin_interfaces/Duration (floor to the nanosecond)."""
+    sec = math.floor(t)
+    return Duration(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def _finite_list(values: Any, field: str, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(list(values), dtype=float)
+    if n is not None and arr.size != n:
+        raise RequestError(f'{field}: expected {n} values, got {arr.size}')
+    if not np.all(np.isfinite(arr)):
+        raise RequestError(f'{field}: values must be finite (got NaN or inf)')
+    return arr
+
+
+def quaternion_to_matrix(q: Quaternion, field: str) -> np.ndarray:
+    """Unit quaternion -> rotation matrix (rejects NaN and a zero quaternion)."""
+    v = _finite_list([q.x, q.y, q.z, q.w], field)
+    norm = float(np.linalg.norm(v))
+    if abs(norm - 1.0) > 1e-3:
+        raise RequestError(f'{field}: quaternion must have unit norm, got norm {norm:.6g}')
+    return pin.Quaternion(v[3], v[0], v[1], v[2]).normalized().toRotationMatrix()
+
+
+def pose_to_se3(p: Pose, field: str) -> pin.SE3:
+    """geometry_msgs/Pose -> pin.SE3."""
+    t = _finite_list([p.position.x, p.position.y, p.position.z], f'{field}.position')
+    return pin.SE3(quaternion_to_matrix(p.orientation, f'{field}.orientation'), t)
+
+
+def se3_to_pose(m: pin.SE3) -> Pose:
+    """pin.SE3 -> geometry_msgs/Pose."""
+    out = Pose()
+    out.position.x, out.position.y, out.position.z = (float(v) for v in m.translation)
+    q = pin.Quaternion(m.rotation)
+    out.orientation = Quaternion(x=float(q.x), y=float(q.y), z=float(q.z), w=float(q.w))
+    return out
+
+
+def _optional(seq: Any, field: str) -> Any:
+    if len(seq) > 1:
+        raise RequestError(f'{field}: at most one element (empty = default), got {len(seq)}')
+    return seq[0] if len(seq) else None
+
+
+# --- requests ----------------------------------------------------------------------------------
+def _check_reach(scenario: Scenario, target: pin.SE3, base: pin.SE3, field: str) -> None:
+    """Reject a pose farther from joint 1 than the sum of the arm's link offsets."""
+    model = scenario.system.model
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
+                for j in range(3, model.njoints))
+    reach += float(np.linalg.norm(model.frames[scenario.system.ee_id].placement.translation))
+    shoulder = base.act(model.jointPlacements[2].translation)
+    dist = float(np.linalg.norm(target.translation - shoulder))
+    if dist > reach * 1.001:
+        raise RequestError(f'{field}: unreachable, {dist:.3f} m from joint 1 but the arm reaches '
+                           f'at most {reach:.3f} m')
+
+
+def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.ndarray:
+    """q_ini from the request: explicit, named, IK from q_seed, or the default configuration."""
+    n = scenario.system.n
+    if len(msg.q_ini):
+        return _finite_list(msg.q_ini, 'task.q_ini', n)
+    ee_ini = _optional(msg.ee_pose_ini, 'task.ee_pose_ini')
+    if msg.named_configuration:
+        try:
+            return scenario.configuration(msg.named_configuration)
+        except KeyError as exc:
+            raise RequestError(str(exc.args[0])) from exc
+    if ee_ini is None and not len(msg.q_seed):
+        return scenario.configuration(scenario.task_defaults.get('default_configuration', 'A'))
+    target = pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini else scenario.ee_pose_ini
+    _check_reach(scenario, target, base, 'task.ee_pose_ini')
+    seed = (_finite_list(msg.q_seed, 'task.q_seed', n) if len(msg.q_seed)
+            else scenario.configuration(scenario.task_defaults.get('default_configuration', 'A')))
+    res = solve_initial_configuration(
+        scenario.system, target, seed, base=base,
+        tolerance=float(scenario.ik.get('tolerance', 1e-3)),
+        max_iterations=int(scenario.ik.get('max_iterations', 100)))
+    if not res.success:
+        raise IkFailed(f'task.ee_pose_ini: inverse kinematics failed from task.q_seed: '
+                       f'{res.message} (residual {res.residual_position:.3g} m)')
+    return res.q
+
+
+def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
+    """TrackingTask from a TaskDefinition, defaults filled in from the scenario."""
+    names = list(msg.joint_names)
+    if names and names != scenario.system.joint_names:
+        raise RequestError(f'task.joint_names: must be empty or {scenario.system.joint_names}, '
+                           f'got {names}')
+    bp = _optional(msg.base_pose_ini, 'task.base_pose_ini')
+    base = pose_to_se3(bp, 'task.base_pose_ini') if bp else scenario.base_pose_ini
+    q_ini = resolve_q_ini(msg, scenario, base)
+    ee_des = _optional(msg.ee_pose_des, 'task.ee_pose_des')
+    goal = pose_to_se3(ee_des, 'task.ee_pose_des') if ee_des else scenario.ee_pose_des
+    _check_reach(scenario, goal, base, 'task.ee_pose_des')
+    d = scenario.task_defaults
+    times = {}
+    for name, key in (('total_time', 'total_time'), ('accel_time', 'accel_time'),
+                      ('decel_time', 'decel_time'), ('control_period', 'control_period')):
+        dur = getattr(msg, name)
+        if dur.sec < 0:
+            raise RequestError(f'task.{name}: must not be negative')
+        t = duration_to_sec(dur)
+        times[name] = t if t > 0.0 else float(d[key])
+    mode = int(msg.tracking_mode) or int(d.get('tracking_mode', 1))
+    if mode not in (1, 2, 3):
+        raise RequestError(f'task.tracking_mode: unknown mode {mode} (expected 0..3)')
+    final = _optional(msg.base_attitude_final, 'task.base_attitude_final')
+    base_final = None
+    if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
+        base_final = (quaternion_to_matrix(final, 'task.base_attitude_final') if final
+                      else base.rotation.copy())
+    return scenario.task(
+        q_ini=q_ini, ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
+        accel_time=times['accel_time'], decel_time=times['decel_time'],
+        dt=times['control_period'], mode=TrackingMode(mode), base_attitude_final=base_final)
+
+
+def payload_from_msgs(seq: Any, scenario: Scenario) -> Payload:
+    """Payload from an optional PayloadSpec (empty => scenario payload; zero fields => default)."""
+    spec = _optional(seq, 'payload')
+    dft = scenario.payload
+    if spec is None:
+        return dft
+    pi = [spec.principal_inertia.x, spec.principal_inertia.y, spec.principal_inertia.z]
+    com = [spec.com.x, spec.com.y, spec.com.z]
+    q = spec.orientation
+    rot = (np.eye(3) if (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0)
+           else quaternion_to_matrix(q, 'payload.orientation'))
+    coeffs = []
+    for k, c in zip('xyz', (spec.coeff_x, spec.coeff_y, spec.coeff_z), strict=True):
+        coeffs.append(_finite_list(c, f'payload.coeff_{k}') if len(c) else
+                      dft.coefficients['xyz'.index(k)])
+    mass = float(spec.nominal_mass)
+    if mass < 0.0 or not math.isfinite(mass):
+        raise RequestError(f'payload.nominal_mass: must be finite and > 0 kg, got {mass}')
+    try:
+        return Payload(mass=mass if mass > 0.0 else dft.mass,
+                       principal_inertia=(pi if any(pi) else dft.principal_inertia),
+                       com=com if any(com) else dft.com, rotation=rot,
+                       coefficients=tuple(coeffs))
+    except ValueError as exc:
+        raise RequestError(str(exc)) from exc
+
+
+def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
+    """Constraint limits (empty arrays => scenario default per field)."""
+    spec = _optional(seq, 'limits')
+    dft = scenario.limits
+    if spec is None:
+        return dft
+    n = scenario.system.n
+    kw = {}
+    for name in ('q_min', 'q_max', 'qdot_max', 'tau_min', 'tau_max', 'tol_q', 'tol_qdot',
+                 'tol_tau'):
+        vals = getattr(spec, name)
+        kw[name] = (_finite_list(vals, f'limits.{name}', n) if len(vals)
+                    else getattr(dft, name))
+    for name in ('base_attitude_max', 'tol_base_attitude'):
+        vals = _finite_list(getattr(spec, name), f'limits.{name}', 3)
+        kw[name] = vals if np.any(vals) else getattr(dft, name)
+    try:
+        return ConstraintLimits(**kw).validated(n)
+    except ValueError as exc:
+        raise RequestError(str(exc)) from exc
+
+
+def search_from_msgs(seq: Any, scenario: Scenario) -> SearchSettings:
+    """Search settings (zero fields => scenario default)."""
+    spec = _optional(seq, 'search')
+    dft = scenario.search
+    if spec is None:
+        return dft
+    for name in ('initial_step', 'lambda_upper'):
+        if not math.isfinite(getattr(spec, name)):
+            raise RequestError(f'search.{name}: must be finite')
+    try:
+        return SearchSettings(spec.initial_step or dft.initial_step,
+                              int(spec.max_refinements or dft.max_refinements),
+                              spec.lambda_upper or dft.lambda_upper).validated()
+    except ValueError as exc:
+        raise RequestError(str(exc)) from exc
+
+
+# --- results -----------------------------------------------------------------------------------
+def binding_to_msg(binding: tuple, joint_names: list[str]) -> BindingConstraint:
+    """(kind, index, time, value, limit) -> BindingConstraint."""
+    kind, index, time, value, limit = binding
+    kind = ConstraintKind(int(kind))
+    if kind == ConstraintKind.BASE_ATTITUDE:
+        name = AXIS_NAMES[index]
+    elif kind in (ConstraintKind.NONE, ConstraintKind.SINGULARITY) or index < 0:
+        name = ''
+    else:
+        name = joint_names[index]
+    return BindingConstraint(kind=int(kind), kind_name=kind.name.lower(), index=int(index),
+                             name=name, time=float(time), value=_f(value), limit=_f(limit))
+
+
+def _f(x: float) -> float:
+    return float(x) if math.isfinite(x) else 0.0
+
+
+def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
+    """Smallest margins per constraint family and per-joint peaks."""
+    m = res.margins()
+    return ConstraintMargins(
+        joint_angle=float(m['joint_angle'].min()), joint_rate=float(m['joint_rate'].min()),
+        joint_torque=float(m['joint_torque'].min()),
+        base_attitude=float(m['base_attitude'].min()),
+        per_joint_torque_peak=np.abs(res.tau).max(0).tolist(),
+        per_joint_rate_peak=np.abs(res.qdot).max(0).tolist())
+
+
+def motion_to_msg(res: TrackingResult, joint_names: list[str], frame_id: str = 'inertial',
+                  stride: int = 1) -> MotionPlan:
+    """Joint and base trajectories of a run (every ``stride``-th sample plus the last)."""
+    idx = list(range(0, res.times.size, max(1, stride)))
+    if idx[-1] != res.times.size - 1:
+        idx.append(res.times.size - 1)
+    jt = JointTrajectory(joint_names=list(joint_names))
+    jt.header.frame_id = frame_id
+    bt = MultiDOFJointTrajectory(joint_names=['base'])
+    bt.header.frame_id = frame_id
+    vb = res.base_velocity()
+    for i in idx:
+        stamp = sec_to_duration(float(res.times[i]))
+        jt.points.append(JointTrajectoryPoint(
+            positions=res.q[i].tolist(), velocities=res.qdot[i].tolist(),
+            accelerations=res.qddot[i].tolist(), effort=res.tau[i].tolist(),
+            time_from_start=stamp))
+        b = res.base[i]
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in b[:3])
+        tf.rotation = Quaternion(x=float(b[3]), y=float(b[4]), z=float(b[5]), w=float(b[6]))
+        tw = Twist()
+        tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in vb[i, :3])
+        tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in vb[i, 3:])
+        bt.points.append(MultiDOFJointTrajectoryPoint(transforms=[tf], velocities=[tw],
+                                                      time_from_start=stamp))
+    err = np.nan_to_num(res.ee_error[idx], nan=0.0)
+    return MotionPlan(joint_trajectory=jt, base_trajectory=bt,
+                      ee_position_error=err[:, 0].tolist(),
+                      ee_orientation_error=err[:, 1].tolist(),
+                      base_attitude_euler=res.base_euler[idx].ravel().tolist())
+
+
+def inertia_to_msg(mass: float, com: np.ndarray, inertia: np.ndarray) -> Inertia:
+    """Mass, CoM and 3x3 inertia -> geometry_msgs/Inertia."""
+    out = Inertia(m=float(mass))
+    out.com.x, out.com.y, out.com.z = (float(v) for v in com)
+    out.ixx, out.ixy, out.ixz = float(inertia[0, 0]), float(inertia[0, 1]), float(inertia[0, 2])
+    out.iyy, out.iyz, out.izz = float(inertia[1, 1]), float(inertia[1, 2]), float(inertia[2, 2])
+    return out
+
+
+def mlcc_to_msg(res: CoreMlcc, task: TrackingTask, payload: Payload, joint_names: list[str],
+                include_motion: bool) -> MlccResult:
+    """Core MLCC result -> MlccResult message."""
+    out = MlccResult(error_code=MlccResult.NONE, competent=bool(res.competent),
+                     lambda_max=float(res.lambda_max), payload_mass=float(res.payload_mass),
+                     tau_max=float(res.tau_max), phi_b_max=float(res.phi_b_max),
+                     q_ini=np.asarray(task.q_ini, float).tolist(),
+                     evaluations=int(res.evaluations),
+                     compute_time=sec_to_duration(res.compute_time))
+    out.payload_inertia = inertia_to_msg(res.payload_mass, payload.com, res.payload_inertia)
+    out.binding = binding_to_msg(res.binding, joint_names)
+    out.margins = margins_to_msg(res.motion)
+    if include_motion:
+        out.motion = motion_to_msg(res.motion, joint_names)
+    return out
+
+
+def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
+                       joint_names: list[str], include_motion: bool) -> FeasibilityResult:
+    """Feasibility run -> FeasibilityResult message."""
+    out = FeasibilityResult(error_code=FeasibilityResult.NONE, feasible=bool(res.feasible),
+                            payload_lambda=float(lam), payload_mass=float(payload.mass_of(lam)),
+                            tau_max=res.tau_max, phi_b_max=res.phi_b_max)
+    v = res.violation
+    out.first_violation = (binding_to_msg((v.kind, v.index, v.time, v.value, v.limit),
+                                          joint_names) if v else BindingConstraint())
+    out.margins = margins_to_msg(res)
+    if include_motion:
+        out.motion = motion_to_msg(res, joint_names)
+    return out

@@ -1,0 +1,177 @@
+"""Order-preserving ``map`` executors for one PSO generation (Section 4, Step 2 of the search).
+
+* :class:`SerialExecutor`: in this process.
+* :class:`ProcessExecutor`: ``concurrent.futures.ProcessPoolExecutor``; start method ``spawn`` by
+  default (``forkserver`` and ``fork`` selectable).  ``spawn`` is the safe choice: the caller is
+  often multi-threaded (ROS 2 executors, dask clients), and forking a threaded process may copy
+  held locks into the child (CPython warns about it since 3.12); spawned workers also start
+  without any inherited pinocchio model/data.  ``fork`` works with this package on Linux (tested)
+  and starts faster.
+* :class:`DaskExecutor`: ``dask.distributed.Client(address).map`` + ``gather``.
+
+A :class:`~ffsm_analysis.free_floating.FreeFloatingManipulator` holds mutable pinocchio data and is
+not thread-safe, so workers never receive scenario objects: they receive the scenario *name or
+path* and build it once per process and thread through :func:`cached_scenario` (an initializer
+pre-builds it in process pools; dask workers build it lazily on their first task).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+from pathlib import Path
+import threading
+from typing import Any
+
+START_METHODS = ('spawn', 'forkserver', 'fork')
+
+
+def scenario_key(scenario: str | os.PathLike) -> str:
+    """Cache key of a scenario: an existing file as an absolute path, else the name."""
+    p = Path(scenario)
+    return str(p.resolve()) if p.is_file() else str(scenario)
+
+
+_LOCAL = threading.local()
+
+
+def cached_scenario(scenario: str) -> Any:
+    """This thread's own :class:`~ffsm_analysis.config.Scenario` for ``scenario`` (built once).
+
+    Per thread, not only per process: pinocchio data is mutable, so concurrent optimizations in
+    one process (a multi-threaded ROS 2 node, a dask worker with several threads) must not share
+    a model/data pair.
+    """
+    cache = getattr(_LOCAL, 'scenarios', None)
+    if cache is None:
+        cache = _LOCAL.scenarios = {}
+    if scenario not in cache:
+        from .config import load_scenario
+
+        cache[scenario] = load_scenario(scenario)
+    return cache[scenario]
+
+
+def warm_scenario(scenario: str | None) -> None:
+    """Worker initializer: build the scenario before the first task."""
+    if scenario:
+        cached_scenario(scenario)
+
+
+class Executor:
+    """``map(fn, items) -> list`` in item order; a context manager that closes its workers."""
+
+    workers: int = 1
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release workers (idempotent)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
+    """Evaluate in order in the calling process."""
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+        return [fn(x) for x in items]
+
+
+class ProcessExecutor(Executor):
+    """Process pool; ``workers = 0`` uses ``os.cpu_count()`` processes.
+
+    ``scenario`` (name or path) is pre-built in every worker by the initializer; ``initializer``
+    and ``initargs`` replace that when given.
+    """
+
+    def __init__(self, workers: int = 0, scenario: str | None = None,
+                 start_method: str = 'spawn',
+                 initializer: Callable[..., None] | None = None,
+                 initargs: tuple = ()) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+            raise ValueError(f'workers: must be an integer >= 0, got {workers!r}')
+        if start_method not in START_METHODS:
+            raise ValueError(f'start_method: one of {START_METHODS}, got {start_method!r}')
+        if start_method not in mp.get_all_start_methods():
+            raise ValueError(f'start_method: {start_method!r} is not available on this platform')
+        self.workers = workers or os.cpu_count() or 1
+        self.start_method = start_method
+        if initializer is None:
+            initializer = warm_scenario
+            initargs = (scenario_key(scenario) if scenario else None,)
+        self._pool: cf.ProcessPoolExecutor | None = cf.ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=mp.get_context(start_method),
+            initializer=initializer, initargs=initargs)
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+        if self._pool is None:
+            raise RuntimeError('ProcessExecutor: already closed')
+        # chunksize 1: one evaluation costs 0.2-1 s, so load balance beats batching.
+        return list(self._pool.map(fn, items, chunksize=1))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskExecutor(Executor):
+    """dask.distributed cluster at ``address`` (``tcp://host:8786``) or an existing ``Client``.
+
+    Workers need ``ffsm_analysis`` importable and build scenarios lazily
+    (:func:`cached_scenario`).  A client created here is closed by :meth:`close`; a client passed
+    in is left open.
+    """
+
+    def __init__(self, address: Any) -> None:
+        try:
+            from distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError('DaskExecutor: dask.distributed is not installed') from exc
+        if isinstance(address, Client):
+            self._client, self._owned = address, False
+        else:
+            if not address:
+                raise ValueError('scheduler_address: empty')
+            self._client, self._owned = Client(address), True
+        self.workers = max(len(self._client.scheduler_info().get('workers', {})), 1)
+
+    @property
+    def client(self) -> Any:
+        """The dask client."""
+        return self._client
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+        if self._client is None:
+            raise RuntimeError('DaskExecutor: already closed')
+        futures = self._client.map(fn, list(items), pure=False)
+        try:
+            return list(self._client.gather(futures))
+        finally:
+            for fut in futures:
+                fut.release()
+
+    def close(self) -> None:
+        if self._client is not None and self._owned:
+            self._client.close()
+        self._client = None
+
+
+def make_executor(workers: int = 1, scheduler_address: str = '',
+                  scenario: str | None = None, start_method: str = 'spawn') -> Executor:
+    """Executor for ``workers`` processes (0: all cores, 1: serial) or a dask scheduler address."""
+    if scheduler_address:
+        return DaskExecutor(scheduler_address)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise ValueError(f'workers: must be an integer >= 0, got {workers!r}')
+    if workers == 1 or (workers == 0 and (os.cpu_count() or 1) == 1):
+        return SerialExecutor()
+    return ProcessExecutor(workers, scenario=scenario, start_method=start_method)

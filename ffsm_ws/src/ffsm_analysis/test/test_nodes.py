@@ -1,0 +1,221 @@
+"""In-process tests of the analysis and planner nodes through rclpy clients and subscribers."""
+
+import math
+import threading
+import time
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Pose
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from trajectory_msgs.msg import JointTrajectory
+
+from ffsm_analysis.config import load_scenario
+from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.nodes.analysis_node import LATCHED, AnalysisNode
+from ffsm_analysis.nodes.planner_node import PlannerNode
+from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_msgs.msg import BindingConstraint, MlccResult, PayloadSpec
+from ffsm_msgs.srv import (
+    CheckPayloadFeasibility,
+    EvaluateMlcc,
+    PlanMotion,
+    SolveInitialConfiguration,
+)
+
+SCENARIO = 'variant_base_inertia'
+
+
+@pytest.fixture(scope='module')
+def ros():
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    params = [Parameter('scenario', value=SCENARIO)]
+    analysis = AnalysisNode(context=ctx, parameter_overrides=params)
+    planner = PlannerNode(context=ctx, parameter_overrides=params)
+    client = rclpy.create_node('ffsm_test_client', context=ctx)
+    executor = MultiThreadedExecutor(num_threads=4, context=ctx)
+    for n in (analysis, planner, client):
+        executor.add_node(n)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield {'ctx': ctx, 'client': client, 'planner': planner}
+    executor.shutdown()
+    for n in (analysis, planner, client):
+        n.destroy_node()
+    rclpy.shutdown(context=ctx)
+    thread.join(timeout=5)
+
+
+def call(ros, srv_type, name, request, timeout=60.0):
+    cli = ros['client'].create_client(srv_type, name)
+    assert cli.wait_for_service(timeout_sec=10.0), f'{name} not available'
+    future = cli.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        assert time.monotonic() < deadline, f'{name} timed out'
+        time.sleep(0.005)
+    return future.result()
+
+
+def wait_for(ros, msg_type, topic, predicate=lambda m: True, timeout=20.0):
+    got = []
+    sub = ros['client'].create_subscription(msg_type, topic,
+                                            lambda m: got.append(m) if predicate(m) else None,
+                                            LATCHED)
+    deadline = time.monotonic() + timeout
+    while not got and time.monotonic() < deadline:
+        time.sleep(0.01)
+    ros['client'].destroy_subscription(sub)
+    assert got, f'no message on {topic}'
+    return got[-1]
+
+
+def test_mlcc_service_matches_core_and_is_published(ros):
+    req = EvaluateMlcc.Request()
+    req.task.named_configuration = 'A'
+    req.include_motion = True
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', req).result
+    assert res.error_code == MlccResult.NONE, res.error_msg
+    # Second path: the core called directly on an independently loaded scenario.
+    sc = load_scenario(SCENARIO)
+    core = evaluate_mlcc(TrajectoryTracker(sc.system, sc.task(sc.configuration('A')),
+                                           sc.limits), sc.payload, sc.search)
+    assert res.lambda_max == pytest.approx(core.lambda_max, abs=1e-12)
+    assert res.payload_mass == pytest.approx(core.lambda_max * 3.0e4)
+    assert res.competent and 0.0 < res.lambda_max < 1.0
+    assert res.binding.kind != BindingConstraint.KIND_NONE
+    assert np.allclose(res.q_ini, np.radians([-43.64, -30.52, -8.78, -80.62, 95.05, -155.86,
+                                              53.02]))
+    pts = res.motion.joint_trajectory.points
+    assert len(pts) == 801 and np.allclose(pts[0].positions, res.q_ini)
+    # Latched result topic, and the planner's latched joint trajectory at lambda_max.
+    latched = wait_for(ros, MlccResult, '/ffsm/mlcc_result',
+                       lambda m: abs(m.lambda_max - res.lambda_max) < 1e-12)
+    assert latched.binding.kind == res.binding.kind
+    traj = wait_for(ros, JointTrajectory, '/ffsm/joint_trajectory',
+                    lambda m: len(m.points) == 801
+                    and np.allclose(m.points[-1].positions, pts[-1].positions))
+    assert list(traj.joint_names) == [f'joint{i}' for i in range(1, 8)]
+
+
+def test_feasibility_service_known_payload(ros):
+    req = CheckPayloadFeasibility.Request()
+    req.task.named_configuration = 'B'
+    req.payload_mass = 3000.0                    # a known 3 t object: lambda = 0.1
+    res = call(ros, CheckPayloadFeasibility, '/ffsm/check_payload_feasibility', req).result
+    assert res.error_code == 0, res.error_msg
+    assert res.feasible and res.payload_lambda == pytest.approx(0.1)
+    assert res.first_violation.kind == BindingConstraint.KIND_NONE
+    assert res.margins.joint_torque > 0.0 and res.margins.base_attitude > 0.0
+    req.payload_mass = 0.0
+    req.payload_lambda = 1.0
+    res = call(ros, CheckPayloadFeasibility, '/ffsm/check_payload_feasibility', req).result
+    assert not res.feasible and res.first_violation.kind != BindingConstraint.KIND_NONE
+    assert min(res.margins.joint_torque, res.margins.base_attitude,
+               res.margins.joint_rate, res.margins.joint_angle) < 0.0
+
+
+def test_ik_service(ros):
+    req = SolveInitialConfiguration.Request()
+    req.q_seed = [0.3, -0.5, 0.8, 1.0, -0.4, 0.6, 0.2]
+    res = call(ros, SolveInitialConfiguration, '/ffsm/solve_initial_configuration', req)
+    assert res.success and res.error_code == 0 and len(res.q_ini) == 7
+    assert res.residual_position < 1e-3
+    sc = load_scenario(SCENARIO)
+    reached = sc.system.ee_pose_fixed_base(np.array(res.q_ini)).translation
+    assert np.allclose(reached, [-4.55, -6.7, 7.85], atol=1e-3)
+    far = Pose()
+    far.position.x = 40.0
+    req.ee_pose = [far]
+    res = call(ros, SolveInitialConfiguration, '/ffsm/solve_initial_configuration', req)
+    assert not res.success and res.error_code == res.IK_FAILED and res.error_msg
+
+
+def _task_request(**task_fields):
+    req = EvaluateMlcc.Request()
+    for k, v in task_fields.items():
+        setattr(req.task, k, v)
+    return req
+
+
+@pytest.mark.parametrize('make,field', [
+    (lambda: _task_request(q_ini=[0.1, 0.2, 0.3]), 'task.q_ini'),
+    (lambda: _task_request(q_ini=[math.nan] * 7), 'task.q_ini'),
+    (lambda: _task_request(joint_names=['a'] * 7), 'task.joint_names'),
+    (lambda: _task_request(control_period=Duration(sec=-1)), 'task.control_period'),
+    (lambda: _task_request(accel_time=Duration(sec=50), decel_time=Duration(sec=50)),
+     'accel_time'),
+    (lambda: _task_request(control_period=Duration(sec=0, nanosec=300_000_000)),
+     'task.control_period'),
+    (lambda: _task_request(tracking_mode=7), 'task.tracking_mode'),
+    (lambda: _task_request(named_configuration='Z'), 'task.named_configuration'),
+])
+def test_bad_task_requests_are_rejected_and_node_keeps_serving(ros, make, field):
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', make()).result
+    assert res.error_code == MlccResult.INVALID_REQUEST
+    assert field in res.error_msg
+
+
+def test_unreachable_and_unphysical_requests(ros):
+    far = Pose()
+    far.position.x = 100.0
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', _task_request(ee_pose_des=[far])).result
+    assert res.error_code == MlccResult.INVALID_REQUEST and 'task.ee_pose_des' in res.error_msg
+    bad_q = Pose()
+    bad_q.orientation.w = 0.0
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc',
+               _task_request(ee_pose_des=[bad_q])).result
+    assert res.error_code == MlccResult.INVALID_REQUEST and 'orientation' in res.error_msg
+    req = _task_request()
+    req.payload = [PayloadSpec(nominal_mass=-5.0)]
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', req).result
+    assert res.error_code == MlccResult.INVALID_REQUEST and 'payload.nominal_mass' in res.error_msg
+    req.payload = [PayloadSpec(nominal_mass=1e4, coeff_y=[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 50.0])]
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', req).result
+    assert res.error_code == MlccResult.INVALID_REQUEST and 'payload' in res.error_msg
+    # The node still serves a valid request afterwards.
+    res = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', _task_request(named_configuration='B'))
+    assert res.result.error_code == MlccResult.NONE and res.result.lambda_max > 0.0
+
+
+def test_ik_answers_while_mlcc_computes_and_queued_calls_are_served(ros):
+    cli = ros['client'].create_client(EvaluateMlcc, '/ffsm/evaluate_mlcc')
+    assert cli.wait_for_service(timeout_sec=10.0)
+    slow = [cli.call_async(_task_request(named_configuration=c)) for c in ('A', 'B')]
+    time.sleep(0.02)
+    t0 = time.monotonic()
+    ik = call(ros, SolveInitialConfiguration, '/ffsm/solve_initial_configuration',
+              SolveInitialConfiguration.Request())
+    t_ik = time.monotonic() - t0
+    assert ik.success
+    assert not slow[1].done(), 'IK should return while the queued MLCC calls still run'
+    deadline = time.monotonic() + 60
+    while not all(f.done() for f in slow):
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    lams = [f.result().result.lambda_max for f in slow]
+    assert all(f.result().result.error_code == 0 for f in slow) and lams[0] != lams[1]
+    assert t_ik < 1.0
+
+
+def test_plan_motion_publishes_trajectory(ros):
+    req = PlanMotion.Request()
+    req.task.named_configuration = 'B'
+    req.task.total_time = Duration(sec=8)
+    req.task.accel_time = Duration(sec=2)
+    req.task.decel_time = Duration(sec=2)
+    req.payload_lambda = 0.2
+    req.publish = True
+    res = call(ros, PlanMotion, '/ffsm/plan_motion', req)
+    assert res.error_code == 0, res.error_msg
+    pts = res.motion.joint_trajectory.points
+    assert len(pts) == 81 and len(res.motion.base_trajectory.points) == 81
+    traj = wait_for(ros, JointTrajectory, '/ffsm/joint_trajectory', lambda m: len(m.points) == 81)
+    assert np.allclose(traj.points[40].positions, pts[40].positions)
+    req.payload_lambda = 1.5
+    res = call(ros, PlanMotion, '/ffsm/plan_motion', req)
+    assert res.error_code == res.INVALID_REQUEST and 'payload_lambda' in res.error_msg
