@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
                   f'{t_mlcc:>10.3f}{res.evaluations:>7d}{t_ref:>13.2f}{t_ref / t_mlcc:>9.1f}'
                   f'{res.lambda_max:>10.5f}{lam_ref:>10.5f}')
     print('identical lambda_max:', 'yes' if ok else 'NO')
-    print('(eval full = one complete 801-sample run at lambda = 0.1 incl. tracking error; '
+    print('(eval full = one complete 801-sample run at lambda = 0.1, tracking error not computed; '
           'MLCC = median of', args.repeat, 'runs)')
     return 0 if ok else 1
 

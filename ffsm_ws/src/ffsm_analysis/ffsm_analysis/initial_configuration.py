@@ -75,9 +75,23 @@ def lambda_of_fitness(f: float, minimize: bool) -> float:
     return -float(f) + 0.0 if math.isfinite(f) else math.nan
 
 
+PROBLEM_KEYS = ('payload', 'limits', 'search')
+
+
+def _problem(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, Any]:
+    """Payload, limits and search settings: the scenario's unless overridden."""
+    o = overrides or {}
+    return (o.get('payload') or sc.payload, o.get('limits') or sc.limits,
+            o.get('search') or sc.search)
+
+
 def _split_overrides(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, dict]:
-    """IK target x_e_ini, base pose and TrackingTask keyword overrides (pose vectors allowed)."""
-    kw = dict(overrides or {})
+    """IK target x_e_ini, base pose and TrackingTask keyword overrides (pose vectors allowed).
+
+    The keys ``payload``, ``limits`` and ``search`` (core objects) are not task fields; they
+    replace the scenario's payload, constraint limits and search settings.
+    """
+    kw = {k: v for k, v in (overrides or {}).items() if k not in PROBLEM_KEYS}
     for key in POSE_KEYS:
         if key in kw and not hasattr(kw[key], 'homogeneous'):
             kw[key] = pose_from_vector(kw[key])
@@ -96,7 +110,8 @@ def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | Non
         max_iterations=int(sc.ik.get('max_iterations', 100)))
     if not ik.success:
         return ik, None
-    return ik, TrajectoryTracker(sc.system, sc.task(ik.q, **kw), sc.limits)
+    return ik, TrajectoryTracker(sc.system, sc.task(ik.q, **kw),
+                                 _problem(sc, task_overrides)[1])
 
 
 def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
@@ -111,7 +126,8 @@ def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
     ik, tracker = solve_seed(sc, q_r, task_overrides)
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
-    res = evaluate_mlcc(tracker, sc.payload, sc.search)
+    payload, _, search = _problem(sc, task_overrides)
+    res = evaluate_mlcc(tracker, payload, search)
     return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
                           float(res.lambda_max), True, int(res.evaluations))
 
@@ -182,7 +198,7 @@ def optimize_initial_configuration(
     overrides = dict(task_overrides or {})
     _, _, kw = _split_overrides(sc, overrides)
     try:                                 # reject bad overrides here, not in every worker
-        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), sc.limits)
+        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), _problem(sc, overrides)[1])
     except TypeError as exc:
         raise ValueError(f'task_overrides: {exc}') from exc
     fit = SeedFitness(key, bool(minimize), overrides or None)
@@ -214,7 +230,8 @@ def optimize_initial_configuration(
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
     ik, tracker = solve_seed(sc, pr.x_best, overrides)
-    mlcc = evaluate_mlcc(tracker, sc.payload, sc.search) if tracker is not None else None
+    payload, _, search = _problem(sc, overrides)
+    mlcc = evaluate_mlcc(tracker, payload, search) if tracker is not None else None
     if mlcc is None:
         lam = math.nan
     elif not mlcc.competent and minimize:

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import IntEnum
 import math
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -95,10 +96,19 @@ class TrackingResult:
     tau: np.ndarray             # (k, n) N m
     base: np.ndarray            # (k, 7) XYZQUAT of the base in the inertial frame
     base_euler: np.ndarray      # (k, 3) rad, Phi_b = [alpha_b, beta_b, gamma_b]
-    ee_error: np.ndarray        # (k, 2) [position m, orientation rad]
     limits: ConstraintLimits
     complete: bool              # True when every sample was simulated
     base_twist_local: np.ndarray | None = None   # (k, 6) Pinocchio local base twist [v; w]
+    tracker: Any = field(default=None, repr=False)
+    _ee_error: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def ee_error(self) -> np.ndarray:
+        """(k, 2) end-effector error [position m, orientation rad] (computed on first use)."""
+        if self._ee_error is None:
+            self._ee_error = (self.tracker.tracking_error(self) if self.tracker is not None
+                              else np.full((self.times.size, 2), np.nan))
+        return self._ee_error
 
     def base_velocity(self) -> np.ndarray:
         """(k, 6) inertial base twist ``[v_b; w_b]`` (Eq. 12), from the local twist."""
@@ -308,10 +318,7 @@ class TrajectoryTracker:
             feasible=feasible, violation=violation, times=path.times[:k].copy(),
             q=qfull[:k, 7:].copy(), qdot=qd_arr[:k], qddot=checker.qdd[:k], tau=checker.tau[:k],
             base=qfull[:k, :7].copy(), base_euler=checker.euler[:k],
-            ee_error=np.full((k, 2), np.nan), limits=self.limits, complete=complete,
-            base_twist_local=vb_arr[:k])
-        if feasible or not early_exit:
-            res.ee_error = self.tracking_error(res)
+            limits=self.limits, complete=complete, base_twist_local=vb_arr[:k], tracker=self)
         return res
 
     def _closed_loop_rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
@@ -339,7 +346,7 @@ class TrajectoryTracker:
         return out
 
 
-CHECK_BLOCK = 16
+CHECK_BLOCK = 32
 
 
 def _euler_zyx_from_quat(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray,

@@ -219,3 +219,142 @@ def test_plan_motion_publishes_trajectory(ros):
     req.payload_lambda = 1.5
     res = call(ros, PlanMotion, '/ffsm/plan_motion', req)
     assert res.error_code == res.INVALID_REQUEST and 'payload_lambda' in res.error_msg
+
+
+def _optimize_goal(particles=4, generations=2, workers=1, **pso):
+    from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
+    from ffsm_msgs.msg import PsoSettings
+
+    goal = OptimizeAction.Goal()
+    goal.task.control_period = Duration(sec=1)      # 81 samples: a cheap task for tests
+    goal.pso = [PsoSettings(particles=particles, generations=generations, workers=workers,
+                            seed=3, **pso)]
+    return goal
+
+
+def _send_goal(ros, goal, feedback, cancel_after=None, timeout=120.0):
+    from rclpy.action import ActionClient
+
+    from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
+
+    client = ActionClient(ros['client'], OptimizeAction, '/ffsm/optimize_initial_configuration')
+    assert client.wait_for_server(timeout_sec=10.0)
+    fut = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
+    deadline = time.monotonic() + timeout
+    while not fut.done():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    handle = fut.result()
+    if not handle.accepted:
+        return None, handle
+    if cancel_after is not None:
+        while len(feedback) < cancel_after:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        handle.cancel_goal_async()
+    res_fut = handle.get_result_async()
+    while not res_fut.done():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    return res_fut.result(), handle
+
+
+def test_optimization_action_feedback_result_and_planner(ros):
+    feedback = []
+    wrapped, _ = _send_goal(ros, _optimize_goal(particles=4, generations=3), feedback)
+    res = wrapped.result.result
+    assert res.error_code == 0, res.error_msg
+    assert [f.generation for f in feedback] == [1, 2, 3]
+    assert all(f.generations_total == 3 for f in feedback)
+    assert res.generations_done == 3 and res.evaluations == 12 and not res.canceled
+    # The history is the best-so-far: monotone non-decreasing when maximizing.
+    assert np.all(np.diff(res.best_value_history) >= 0.0)
+    assert res.mlcc.lambda_max == pytest.approx(res.best_value_history[-1])
+    sc = load_scenario(SCENARIO)
+    reached = sc.system.ee_pose_fixed_base(np.array(res.q_ini)).translation
+    assert np.allclose(reached, [-4.55, -6.7, 7.85], atol=1e-3)
+    traj = wait_for(ros, JointTrajectory, '/ffsm/joint_trajectory',
+                    lambda m: len(m.points) == 81
+                    and np.allclose(m.points[0].positions, res.q_ini))
+    assert traj.points
+
+
+def test_optimization_cancel_returns_best_so_far(ros):
+    from action_msgs.msg import GoalStatus
+
+    feedback = []
+    wrapped, _ = _send_goal(ros, _optimize_goal(particles=3, generations=40), feedback,
+                            cancel_after=1)
+    res = wrapped.result.result
+    assert wrapped.status == GoalStatus.STATUS_CANCELED
+    assert res.canceled and res.generations_done < 40 and len(res.q_r_best) == 7
+
+
+def test_optimization_busy_and_blocking_service(ros):
+    from ffsm_msgs.srv import OptimizeInitialConfiguration
+
+    feedback = []
+    from rclpy.action import ActionClient
+
+    from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
+
+    client = ActionClient(ros['client'], OptimizeAction, '/ffsm/optimize_initial_configuration')
+    assert client.wait_for_server(timeout_sec=10.0)
+    running = client.send_goal_async(_optimize_goal(particles=3, generations=30),
+                                     feedback_callback=lambda m: feedback.append(m))
+    deadline = time.monotonic() + 60
+    while not feedback:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    req = OptimizeInitialConfiguration.Request()
+    req.task.control_period = Duration(sec=1)
+    busy = call(ros, OptimizeInitialConfiguration, '/ffsm/optimize_initial_configuration', req)
+    assert busy.result.error_code == busy.result.BUSY
+    # MLCC calls are still served while the optimization runs.
+    mlcc = call(ros, EvaluateMlcc, '/ffsm/evaluate_mlcc', _task_request(named_configuration='B'))
+    assert mlcc.result.error_code == 0
+    rejected = client.send_goal_async(_optimize_goal())
+    while not rejected.done():
+        time.sleep(0.01)
+    assert not rejected.result().accepted
+    running.result().cancel_goal_async()
+    res_fut = running.result().get_result_async()
+    while not res_fut.done():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    # Blocking service, two worker processes.
+    req.pso = _optimize_goal(particles=2, generations=2, workers=2).pso
+    res = call(ros, OptimizeInitialConfiguration, '/ffsm/optimize_initial_configuration', req,
+               timeout=180.0).result
+    assert res.error_code == 0, res.error_msg
+    assert res.evaluations == 4 and len(res.best_value_history) == 2
+
+
+@pytest.mark.parametrize('pso,field', [
+    ({'q_r_min': [0.0] * 3, 'q_r_max': [1.0] * 3}, 'pso.q_r_min'),
+    ({'q_r_min': [1.0] * 7, 'q_r_max': [0.0] * 7}, 'pso.q_r_min'),
+    ({'c1': math.nan}, 'pso.c1'),
+    ({'c1': -1.0}, 'c1'),
+])
+def test_bad_optimization_requests(ros, pso, field):
+    from ffsm_msgs.srv import OptimizeInitialConfiguration
+
+    req = OptimizeInitialConfiguration.Request()
+    req.task.control_period = Duration(sec=1)
+    req.pso = _optimize_goal(**pso).pso
+    res = call(ros, OptimizeInitialConfiguration, '/ffsm/optimize_initial_configuration',
+               req).result
+    assert res.error_code == res.INVALID_REQUEST and field in res.error_msg
+
+
+def test_unreachable_initial_pose_for_optimization(ros):
+    from ffsm_msgs.srv import OptimizeInitialConfiguration
+
+    req = OptimizeInitialConfiguration.Request()
+    far = Pose()
+    far.position.z = 60.0
+    req.task.ee_pose_ini = [far]
+    req.pso = _optimize_goal().pso
+    res = call(ros, OptimizeInitialConfiguration, '/ffsm/optimize_initial_configuration',
+               req).result
+    assert res.error_code == res.INVALID_REQUEST and 'task.ee_pose_ini' in res.error_msg

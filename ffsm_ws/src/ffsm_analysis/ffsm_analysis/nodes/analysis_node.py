@@ -1,33 +1,48 @@
-"""Analysis node: MLCC evaluation, payload feasibility and initial-configuration IK services.
+"""Analysis node: MLCC, payload feasibility, IK and initial-configuration optimization.
 
 Services (``ffsm_msgs``): ``/ffsm/evaluate_mlcc``, ``/ffsm/check_payload_feasibility``,
-``/ffsm/solve_initial_configuration``.  Every MLCC result is published on ``/ffsm/mlcc_result``
-(reliable, transient local: late subscribers get the last one).
+``/ffsm/solve_initial_configuration``, ``/ffsm/optimize_initial_configuration`` (blocking), and
+the action ``/ffsm/optimize_initial_configuration`` (per-generation feedback, cancel).  Every
+MLCC result, including the optimized configuration's, is published on ``/ffsm/mlcc_result``
+(reliable, transient local: late subscribers get the last one); the planner republishes its
+motion.
 
 Threading: the heavy services share one mutually exclusive callback group (calls are queued and
 served in turn) with their own copy of the model; IK runs in a second group with a second copy,
-so the node answers IK requests while an MLCC is being computed (MultiThreadedExecutor).
+so the node answers IK requests while an MLCC is being computed (MultiThreadedExecutor).  One
+optimization runs at a time (its own group, particles evaluated in worker processes); a second
+goal or blocking call while one runs is rejected (BUSY), MLCC calls are still served.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 import traceback
 from typing import Any
 
 import numpy as np
 import rclpy
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ffsm_msgs.msg import FeasibilityResult, MlccResult
-from ffsm_msgs.srv import CheckPayloadFeasibility, EvaluateMlcc, SolveInitialConfiguration
+from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
+from ffsm_msgs.msg import FeasibilityResult, InitialConfigurationResult, MlccResult
+from ffsm_msgs.srv import (
+    CheckPayloadFeasibility,
+    EvaluateMlcc,
+    OptimizeInitialConfiguration,
+    SolveInitialConfiguration,
+)
 
 from ..config import load_scenario
 from ..ik import solve_initial_configuration
+from ..initial_configuration import optimize_initial_configuration
 from ..mlcc import check_feasibility, evaluate_mlcc
+from ..parallel import make_executor
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
 
@@ -67,6 +82,14 @@ class AnalysisNode(Node):
                             self._check_feasibility, callback_group=self.compute_group)
         self.create_service(SolveInitialConfiguration, 'solve_initial_configuration',
                             self._solve_ik, callback_group=self.ik_group)
+        self.opt_group = ReentrantCallbackGroup()
+        self._opt_lock = threading.Lock()
+        self.create_service(OptimizeInitialConfiguration, 'optimize_initial_configuration',
+                            self._optimize_service, callback_group=self.opt_group)
+        self.optimize_server = ActionServer(
+            self, OptimizeAction, 'optimize_initial_configuration', self._optimize_execute,
+            goal_callback=self._optimize_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=self.opt_group)
         self.get_logger().info(
             f"scenario '{self.scenario_name}' ({self.compute_scenario.model_file}), "
             f'{self.compute_scenario.system.n} joints')
@@ -158,6 +181,99 @@ class AnalysisNode(Node):
             response.error_code = self._report(exc, 'solve_initial_configuration')
             response.error_msg = str(exc)
         return response
+
+    # --- initial-configuration optimization (Section 4) --------------------------------------
+    def _optimize_goal(self, goal: OptimizeAction.Goal) -> GoalResponse:
+        if self._opt_lock.locked():
+            self.get_logger().warning('optimize_initial_configuration: busy, goal rejected')
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _optimize_service(self, request: OptimizeInitialConfiguration.Request,
+                          response: OptimizeInitialConfiguration.Response
+                          ) -> OptimizeInitialConfiguration.Response:
+        response.result = self._optimize(request, None, lambda: False)
+        return response
+
+    def _optimize_execute(self, goal_handle: Any) -> OptimizeAction.Result:
+        t0 = time.perf_counter()
+
+        def feedback(generation: int, total: int, best: float, evaluations: int) -> None:
+            fb = OptimizeAction.Feedback(generation=generation, generations_total=total,
+                                         best_lambda=float(best) if np.isfinite(best) else 0.0,
+                                         evaluations=evaluations,
+                                         elapsed=cv.sec_to_duration(time.perf_counter() - t0))
+            goal_handle.publish_feedback(fb)
+
+        result = self._optimize(goal_handle.request, feedback,
+                                lambda: goal_handle.is_cancel_requested)
+        if result.canceled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif result.error_code == InitialConfigurationResult.NONE:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return OptimizeAction.Result(result=result)
+
+    def _optimize(self, request: Any, feedback: Any, canceled: Any
+                  ) -> InitialConfigurationResult:
+        """Run one optimization (PSO over q_r, Eq. 25) unless one is already running."""
+        if not self._opt_lock.acquire(blocking=False):
+            return InitialConfigurationResult(
+                error_code=InitialConfigurationResult.BUSY,
+                error_msg='an initial-configuration optimization is already running')
+        try:
+            sc = self.compute_scenario
+            if self.get_parameter('robot_description').value:
+                raise cv.RequestError('robot_description: the optimization workers load the '
+                                      'scenario model file; a robot_description override is '
+                                      'not supported for it')
+            overrides = cv.optimization_overrides(request.task, sc)
+            overrides['payload'] = cv.payload_from_msgs(request.payload, sc)
+            overrides['limits'] = cv.limits_from_msgs(request.limits, sc)
+            overrides['search'] = cv.search_from_msgs(request.search, sc)
+            settings, bounds, workers, address = cv.pso_from_msgs(request.pso, sc)
+            minimize = settings.pop('minimize', False)
+            scenario = self.get_parameter('scenario').value
+            total = int(settings.get('generations', sc.pso.get('generations', 100)))
+
+            def progress(generation: int, best: float, evaluations: int, _elapsed: float) -> bool:
+                if feedback is not None:
+                    feedback(generation, total, best, evaluations)
+                return bool(canceled())
+
+            with make_executor(workers, address, scenario=scenario) as executor:
+                res = optimize_initial_configuration(
+                    scenario, settings, executor, progress, minimize=minimize, bounds=bounds,
+                    task_overrides=overrides)
+            out = InitialConfigurationResult(
+                q_r_best=np.asarray(res.q_r_best).tolist(), canceled=bool(res.canceled),
+                best_value_history=[float(v) if np.isfinite(v) else 0.0 for v in res.history],
+                generations_done=int(res.generations_done), evaluations=int(res.evaluations),
+                wall_time=cv.sec_to_duration(res.wall_time))
+            if res.q_ini_best is None or res.mlcc is None:
+                out.error_code = InitialConfigurationResult.IK_FAILED
+                out.error_msg = ('task.ee_pose_ini: no particle reached x_e_ini by inverse '
+                                 f'kinematics ({res.ik_failures} failures)')
+                return out
+            task = sc.task(res.q_ini_best, **{k: v for k, v in overrides.items()
+                                              if k not in ('ee_pose_ini', 'payload', 'limits',
+                                                           'search')})
+            out.q_ini = res.q_ini_best.tolist()
+            out.mlcc = cv.mlcc_to_msg(res.mlcc, task, overrides['payload'],
+                                      sc.system.joint_names, include_motion=True)
+            self.result_pub.publish(out.mlcc)
+            self.get_logger().info(
+                f'optimization: best lambda_max = {res.lambda_best:.4f} after '
+                f'{res.generations_done} generations, {res.evaluations} evaluations, '
+                f'{res.wall_time:.1f} s{" (canceled)" if res.canceled else ""}')
+            return out
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            return InitialConfigurationResult(
+                error_code=self._report(exc, 'optimize_initial_configuration'),
+                error_msg=str(exc))
+        finally:
+            self._opt_lock.release()
 
     def _report(self, exc: BaseException, service: str) -> int:
         code = error_kind(exc)

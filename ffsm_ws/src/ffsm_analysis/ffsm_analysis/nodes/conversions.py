@@ -138,27 +138,25 @@ def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.
     return res.q
 
 
-def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
-    """TrackingTask from a TaskDefinition, defaults filled in from the scenario."""
+def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, Any]:
+    """TrackingTask keyword fields other than q_ini, defaults filled in from the scenario."""
     names = list(msg.joint_names)
     if names and names != scenario.system.joint_names:
         raise RequestError(f'task.joint_names: must be empty or {scenario.system.joint_names}, '
                            f'got {names}')
     bp = _optional(msg.base_pose_ini, 'task.base_pose_ini')
     base = pose_to_se3(bp, 'task.base_pose_ini') if bp else scenario.base_pose_ini
-    q_ini = resolve_q_ini(msg, scenario, base)
     ee_des = _optional(msg.ee_pose_des, 'task.ee_pose_des')
     goal = pose_to_se3(ee_des, 'task.ee_pose_des') if ee_des else scenario.ee_pose_des
     _check_reach(scenario, goal, base, 'task.ee_pose_des')
     d = scenario.task_defaults
     times = {}
-    for name, key in (('total_time', 'total_time'), ('accel_time', 'accel_time'),
-                      ('decel_time', 'decel_time'), ('control_period', 'control_period')):
+    for name in ('total_time', 'accel_time', 'decel_time', 'control_period'):
         dur = getattr(msg, name)
         if dur.sec < 0:
             raise RequestError(f'task.{name}: must not be negative')
         t = duration_to_sec(dur)
-        times[name] = t if t > 0.0 else float(d[key])
+        times[name] = t if t > 0.0 else float(d[name])
     mode = int(msg.tracking_mode) or int(d.get('tracking_mode', 1))
     if mode not in (1, 2, 3):
         raise RequestError(f'task.tracking_mode: unknown mode {mode} (expected 0..3)')
@@ -167,10 +165,56 @@ def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
     if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
         base_final = (quaternion_to_matrix(final, 'task.base_attitude_final') if final
                       else base.rotation.copy())
-    return scenario.task(
-        q_ini=q_ini, ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
-        accel_time=times['accel_time'], decel_time=times['decel_time'],
-        dt=times['control_period'], mode=TrackingMode(mode), base_attitude_final=base_final)
+    return dict(ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
+                accel_time=times['accel_time'], decel_time=times['decel_time'],
+                dt=times['control_period'], mode=TrackingMode(mode),
+                base_attitude_final=base_final)
+
+
+def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
+    """TrackingTask from a TaskDefinition, defaults filled in from the scenario."""
+    fields = task_fields_from_msg(msg, scenario)
+    q_ini = resolve_q_ini(msg, scenario, fields['base_pose_ini'])
+    return scenario.task(q_ini=q_ini, **fields)
+
+
+def optimization_overrides(msg: TaskDefinition, scenario: Scenario) -> dict[str, Any]:
+    """``task_overrides`` of the initial-configuration optimization: task fields + x_e_ini."""
+    fields = task_fields_from_msg(msg, scenario)
+    if len(msg.q_ini) or msg.named_configuration:
+        raise RequestError('task.q_ini: the optimization searches q_ini itself; leave '
+                           'task.q_ini and task.named_configuration empty')
+    ee_ini = _optional(msg.ee_pose_ini, 'task.ee_pose_ini')
+    target = pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini else scenario.ee_pose_ini
+    _check_reach(scenario, target, fields['base_pose_ini'], 'task.ee_pose_ini')
+    fields['ee_pose_ini'] = target
+    return fields
+
+
+def pso_from_msgs(seq: Any, scenario: Scenario) -> tuple[dict[str, Any], Any, int, str]:
+    """PSO settings mapping, bounds (or None), workers and scheduler address from PsoSettings."""
+    spec = _optional(seq, 'pso')
+    if spec is None:
+        return {}, None, 0, ''
+    settings: dict[str, Any] = {'minimize': bool(spec.minimize)}
+    for name in ('particles', 'generations', 'seed'):
+        if getattr(spec, name):
+            settings[name] = int(getattr(spec, name))
+    for name in ('c1', 'c2', 'inertia_weight', 'velocity_clamp'):
+        v = float(getattr(spec, name))
+        if not math.isfinite(v):
+            raise RequestError(f'pso.{name}: must be finite')
+        if v:
+            settings[name] = v
+    bounds = None
+    if len(spec.q_r_min) or len(spec.q_r_max):
+        n = scenario.system.n
+        lo = _finite_list(spec.q_r_min, 'pso.q_r_min', n)
+        hi = _finite_list(spec.q_r_max, 'pso.q_r_max', n)
+        if np.any(lo >= hi):
+            raise RequestError('pso.q_r_min: must be < pso.q_r_max for every joint')
+        bounds = (lo, hi)
+    return settings, bounds, int(spec.workers), str(spec.scheduler_address)
 
 
 def payload_from_msgs(seq: Any, scenario: Scenario) -> Payload:
