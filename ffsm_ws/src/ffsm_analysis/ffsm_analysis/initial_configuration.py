@@ -78,7 +78,7 @@ def lambda_of_fitness(f: float, minimize: bool) -> float:
 PROBLEM_KEYS = ('payload', 'limits', 'search')
 
 
-def _problem(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, Any]:
+def problem_of(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, Any]:
     """Payload, limits and search settings: the scenario's unless overridden."""
     o = overrides or {}
     return (o.get('payload') or sc.payload, o.get('limits') or sc.limits,
@@ -111,7 +111,7 @@ def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | Non
     if not ik.success:
         return ik, None
     return ik, TrajectoryTracker(sc.system, sc.task(ik.q, **kw),
-                                 _problem(sc, task_overrides)[1])
+                                 problem_of(sc, task_overrides)[1])
 
 
 def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
@@ -126,7 +126,7 @@ def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
     ik, tracker = solve_seed(sc, q_r, task_overrides)
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
-    payload, _, search = _problem(sc, task_overrides)
+    payload, _, search = problem_of(sc, task_overrides)
     res = evaluate_mlcc(tracker, payload, search)
     return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
                           float(res.lambda_max), True, int(res.evaluations))
@@ -198,7 +198,7 @@ def optimize_initial_configuration(
     overrides = dict(task_overrides or {})
     _, _, kw = _split_overrides(sc, overrides)
     try:                                 # reject bad overrides here, not in every worker
-        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), _problem(sc, overrides)[1])
+        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), problem_of(sc, overrides)[1])
     except TypeError as exc:
         raise ValueError(f'task_overrides: {exc}') from exc
     fit = SeedFitness(key, bool(minimize), overrides or None)
@@ -230,7 +230,7 @@ def optimize_initial_configuration(
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
     ik, tracker = solve_seed(sc, pr.x_best, overrides)
-    payload, _, search = _problem(sc, overrides)
+    payload, _, search = problem_of(sc, overrides)
     mlcc = evaluate_mlcc(tracker, payload, search) if tracker is not None else None
     if mlcc is None:
         lam = math.nan

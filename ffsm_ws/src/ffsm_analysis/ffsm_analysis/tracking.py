@@ -251,13 +251,14 @@ class TrajectoryTracker:
         k_tot = path.samples
         nv = n + 6
         qfull = np.zeros((k_tot, 7 + n))
-        qd_arr = np.zeros((k_tot, n))
+        v_arr = np.zeros((k_tot, nv))
+        qd_arr = v_arr[:, 6:]
         m_arr = np.zeros((k_tot, nv, nv))
-        vb_arr = np.zeros((k_tot, 6))
+        g_map = np.zeros((nv, n))                             # [J_bm; E_n]: qdot -> v
+        g_map[6:] = np.eye(n)
         h_arr = np.zeros((k_tot, nv))
         checker = _BlockChecker(self, k_tot)
         q = self.q0.copy()
-        v = np.zeros(nv)
         vel_d = path.velocity
         ee_frame = sysm.ee_id
         potrf, potrs = lapack.dpotrf, lapack.dpotrs
@@ -275,10 +276,11 @@ class TrajectoryTracker:
                 violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
                                       math.nan)
                 break
-            j_bm, _ = potrs(c_b, m[:6, 6:], lower=1)
-            j_star = jac[:, 6:] - jac[:, :6] @ j_bm
+            h_inv_hbm, _ = potrs(c_b, m[:6, 6:], lower=1)
+            np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
+            j_star = jac @ g_map                              # J* = J_m + J_b J_bm
             if closed_loop:
-                a, b = self._closed_loop_rows(i, q, j_star, -j_bm)
+                a, b = self._closed_loop_rows(i, q, j_star, g_map[:6])
             else:
                 a, b = j_star, vel_d[i]
             # (2) qdot = A^+ b (Eq. 10): minimum-norm solution via the 6x6 normal matrix.
@@ -288,11 +290,8 @@ class TrajectoryTracker:
                                       math.nan)
                 break
             y, _ = potrs(c_a, b, lower=1)
-            qd = a.T @ y
-            v[6:] = qd
-            v[:6] = -(j_bm @ qd)
-            qd_arr[i] = qd
-            vb_arr[i] = v[:6]
+            v = g_map @ (a.T @ y)                             # [J_bm qdot; qdot]
+            v_arr[i] = v
             m_arr[i] = m
             h_arr[i] = pin.nonLinearEffects(model, data, q, v)
             done = i + 1
@@ -316,9 +315,11 @@ class TrajectoryTracker:
         feasible = violation is None and done == k_tot
         res = TrackingResult(
             feasible=feasible, violation=violation, times=path.times[:k].copy(),
-            q=qfull[:k, 7:].copy(), qdot=qd_arr[:k], qddot=checker.qdd[:k], tau=checker.tau[:k],
+            q=qfull[:k, 7:].copy(), qdot=qd_arr[:k].copy(), qddot=checker.qdd[:k],
+            tau=checker.tau[:k],
             base=qfull[:k, :7].copy(), base_euler=checker.euler[:k],
-            limits=self.limits, complete=complete, base_twist_local=vb_arr[:k], tracker=self)
+            limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
+            tracker=self)
         return res
 
     def _closed_loop_rows(self, i: int, q: np.ndarray, j_star: np.ndarray,

@@ -358,3 +358,34 @@ def test_unreachable_initial_pose_for_optimization(ros):
     res = call(ros, OptimizeInitialConfiguration, '/ffsm/optimize_initial_configuration',
                req).result
     assert res.error_code == res.INVALID_REQUEST and 'task.ee_pose_ini' in res.error_msg
+
+
+def test_capacity_sweep_action(ros, tmp_path):
+    from rclpy.action import ActionClient
+
+    from ffsm_msgs.action import AnalyzeCapacity
+
+    client = ActionClient(ros['client'], AnalyzeCapacity, '/ffsm/analyze_capacity')
+    assert client.wait_for_server(timeout_sec=10.0)
+    goal = AnalyzeCapacity.Goal(configurations=3, seed=2, lambda_grid_points=6,
+                                output_dir=str(tmp_path))
+    goal.task.control_period = Duration(sec=1)
+    feedback = []
+    fut = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
+    deadline = time.monotonic() + 180
+    while not fut.done():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    res_fut = fut.result().get_result_async()
+    while not res_fut.done():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    res = res_fut.result().result
+    assert res.error_code == 0, res.error_msg
+    assert res.configurations_done == 3 and feedback and feedback[-1].configurations_total == 3
+    assert len(res.interval_lower) == len(res.interval_upper) >= 1
+    for lam in [x for x in res.lambda_max if x > 0.0]:   # competent ones lie in the union
+        assert any(lo - 1e-12 <= lam <= hi + 1e-12
+                   for lo, hi in zip(res.interval_lower, res.interval_upper, strict=True))
+    assert (tmp_path / 'sweep.json').stat().st_size > 100
+    assert any(p.suffix == '.png' for p in tmp_path.iterdir())

@@ -29,6 +29,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import FeasibilityResult, InitialConfigurationResult, MlccResult
 from ffsm_msgs.srv import (
@@ -43,6 +44,7 @@ from ..ik import solve_initial_configuration
 from ..initial_configuration import optimize_initial_configuration
 from ..mlcc import check_feasibility, evaluate_mlcc
 from ..parallel import make_executor
+from ..study import configuration_sweep, lambda_grid, write_sweep_outputs
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
 
@@ -88,6 +90,10 @@ class AnalysisNode(Node):
                             self._optimize_service, callback_group=self.opt_group)
         self.optimize_server = ActionServer(
             self, OptimizeAction, 'optimize_initial_configuration', self._optimize_execute,
+            goal_callback=self._optimize_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=self.opt_group)
+        self.sweep_server = ActionServer(
+            self, AnalyzeCapacity, 'analyze_capacity', self._sweep_execute,
             goal_callback=self._optimize_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
             callback_group=self.opt_group)
         self.get_logger().info(
@@ -274,6 +280,62 @@ class AnalysisNode(Node):
                 error_msg=str(exc))
         finally:
             self._opt_lock.release()
+
+    # --- load-carrying capacity sweeps (Section 5, Figures 10-11) ----------------------------
+    def _sweep_execute(self, goal_handle: Any) -> AnalyzeCapacity.Result:
+        """N random IK configurations, each with its MLCC and constraint curves."""
+        result = AnalyzeCapacity.Result()
+        if not self._opt_lock.acquire(blocking=False):
+            result.error_code = AnalyzeCapacity.Result.BUSY
+            result.error_msg = 'another analysis job (sweep or optimization) is running'
+            goal_handle.abort()
+            return result
+        t0 = time.perf_counter()
+        try:
+            goal = goal_handle.request
+            sc = self.compute_scenario
+            if self.get_parameter('robot_description').value:
+                raise cv.RequestError('robot_description: sweeps load the scenario model file')
+            overrides = cv.optimization_overrides(goal.task, sc)
+            overrides['payload'] = cv.payload_from_msgs(goal.payload, sc)
+            overrides['limits'] = cv.limits_from_msgs(goal.limits, sc)
+            overrides['search'] = cv.search_from_msgs(goal.search, sc)
+            n = int(goal.configurations) or 20
+            points = int(goal.lambda_grid_points) or 51
+            if points < 2:
+                raise cv.RequestError('lambda_grid_points: need at least 2 points')
+
+            def progress(done: int, total: int, _elapsed: float) -> None:
+                goal_handle.publish_feedback(AnalyzeCapacity.Feedback(
+                    configurations_done=done, configurations_total=total,
+                    elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
+
+            scenario = self.get_parameter('scenario').value
+            with make_executor(0, '', scenario=scenario) as executor:
+                r = configuration_sweep(scenario, n, int(goal.seed), lambda_grid(points),
+                                        executor, progress,
+                                        lambda: goal_handle.is_cancel_requested,
+                                        task_overrides=overrides)
+            result.lambda_max = [float(c['lambda_max']) for c in r.configurations]
+            result.interval_lower = [float(lo) for lo, _ in r.attainable]
+            result.interval_upper = [float(hi) for _, hi in r.attainable]
+            result.configurations_done = len(r.configurations) + r.ik_failures
+            if goal.output_dir:
+                write_sweep_outputs(r, goal.output_dir)
+                result.output_dir = str(goal.output_dir)
+            if r.canceled:
+                result.error_code = AnalyzeCapacity.Result.CANCELED
+                result.error_msg = 'canceled'
+                goal_handle.canceled()
+            else:
+                goal_handle.succeed()
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            result.error_code = self._report(exc, 'analyze_capacity')
+            result.error_msg = str(exc)
+            goal_handle.abort()
+        finally:
+            self._opt_lock.release()
+        return result
 
     def _report(self, exc: BaseException, service: str) -> int:
         code = error_kind(exc)
