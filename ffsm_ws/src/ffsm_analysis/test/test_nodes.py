@@ -389,3 +389,35 @@ def test_capacity_sweep_action(ros, tmp_path):
                    for lo, hi in zip(res.interval_lower, res.interval_upper, strict=True))
     assert (tmp_path / 'sweep.json').stat().st_size > 100
     assert any(p.suffix == '.png' for p in tmp_path.iterdir())
+
+
+def test_planner_playback_publishes_joint_states(ros):
+    from sensor_msgs.msg import JointState
+
+    ctx = ros['ctx']
+    planner = PlannerNode(context=ctx, namespace='ffsm_playback', parameter_overrides=[
+        Parameter('scenario', value=SCENARIO), Parameter('playback_rate', value=100.0)])
+    executor = MultiThreadedExecutor(num_threads=2, context=ctx)
+    executor.add_node(planner)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        states = []
+        ros['client'].create_subscription(JointState, '/ffsm_playback/joint_states',
+                                          states.append, 10)
+        req = PlanMotion.Request(payload_lambda=0.1, publish=True)
+        req.task.named_configuration = 'A'
+        req.task.control_period = Duration(sec=1)
+        res = call(ros, PlanMotion, '/ffsm_playback/plan_motion', req)
+        assert res.error_code == 0
+        deadline = time.monotonic() + 20
+        while len(states) < 81 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert len(states) >= 81
+        first = [s for s in states if np.allclose(s.position, res.motion.joint_trajectory.points[0]
+                                                  .positions)]
+        assert first and list(states[0].name) == [f'joint{i}' for i in range(1, 8)]
+    finally:
+        executor.shutdown()
+        planner.destroy_node()
+        thread.join(timeout=5)

@@ -22,10 +22,8 @@ import traceback
 from typing import Any
 
 import numpy as np
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -47,6 +45,7 @@ from ..parallel import make_executor
 from ..study import configuration_sweep, lambda_grid, write_sweep_outputs
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
+from . import spin
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -101,16 +100,22 @@ class AnalysisNode(Node):
             f'{self.compute_scenario.system.n} joints')
 
     # --- services ----------------------------------------------------------------------------
+    def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
+        """Task, payload and tracker of a request (node defaults for empty fields)."""
+        sc = self.compute_scenario
+        task = cv.task_from_msg(request.task, sc)
+        payload = cv.payload_from_msgs(request.payload, sc)
+        limits = cv.limits_from_msgs(request.limits, sc)
+        return task, payload, TrajectoryTracker(sc.system, task, limits)
+
     def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
                        response: EvaluateMlcc.Response) -> EvaluateMlcc.Response:
         sc = self.compute_scenario
         t0 = time.perf_counter()
         try:
-            task = cv.task_from_msg(request.task, sc)
-            payload = cv.payload_from_msgs(request.payload, sc)
-            limits = cv.limits_from_msgs(request.limits, sc)
+            task, payload, tracker = self._problem(request)
             search = cv.search_from_msgs(request.search, sc)
-            res = evaluate_mlcc(TrajectoryTracker(sc.system, task, limits), payload, search)
+            res = evaluate_mlcc(tracker, payload, search)
             publish_motion = bool(self.get_parameter('publish_motion_in_result').value)
             msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
                                  include_motion=request.include_motion or publish_motion)
@@ -133,9 +138,7 @@ class AnalysisNode(Node):
                            ) -> CheckPayloadFeasibility.Response:
         sc = self.compute_scenario
         try:
-            task = cv.task_from_msg(request.task, sc)
-            payload = cv.payload_from_msgs(request.payload, sc)
-            limits = cv.limits_from_msgs(request.limits, sc)
+            _, payload, tracker = self._problem(request)
             if not np.isfinite(request.payload_mass) or request.payload_mass < 0.0:
                 raise cv.RequestError('payload_mass: must be finite and >= 0 kg')
             if request.payload_mass > 0.0:
@@ -150,7 +153,7 @@ class AnalysisNode(Node):
                 lam = float(request.payload_lambda)
                 if not (0.0 <= lam <= 1.0):
                     raise cv.RequestError(f'payload_lambda: must be in [0, 1], got {lam}')
-            res = check_feasibility(TrajectoryTracker(sc.system, task, limits), payload, lam)
+            res = check_feasibility(tracker, payload, lam)
             response.result = cv.feasibility_to_msg(res, lam, payload, sc.system.joint_names,
                                                     request.include_motion)
         except Exception as exc:  # noqa: BLE001
@@ -234,10 +237,7 @@ class AnalysisNode(Node):
                 raise cv.RequestError('robot_description: the optimization workers load the '
                                       'scenario model file; a robot_description override is '
                                       'not supported for it')
-            overrides = cv.optimization_overrides(request.task, sc)
-            overrides['payload'] = cv.payload_from_msgs(request.payload, sc)
-            overrides['limits'] = cv.limits_from_msgs(request.limits, sc)
-            overrides['search'] = cv.search_from_msgs(request.search, sc)
+            overrides = cv.job_overrides(request, sc)
             settings, bounds, workers, address = cv.pso_from_msgs(request.pso, sc)
             minimize = settings.pop('minimize', False)
             scenario = self.get_parameter('scenario').value
@@ -296,10 +296,7 @@ class AnalysisNode(Node):
             sc = self.compute_scenario
             if self.get_parameter('robot_description').value:
                 raise cv.RequestError('robot_description: sweeps load the scenario model file')
-            overrides = cv.optimization_overrides(goal.task, sc)
-            overrides['payload'] = cv.payload_from_msgs(goal.payload, sc)
-            overrides['limits'] = cv.limits_from_msgs(goal.limits, sc)
-            overrides['search'] = cv.search_from_msgs(goal.search, sc)
+            overrides = cv.job_overrides(goal, sc)
             n = int(goal.configurations) or 20
             points = int(goal.lambda_grid_points) or 51
             if points < 2:
@@ -348,20 +345,7 @@ class AnalysisNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the analysis node under a multi-threaded executor."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AnalysisNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    spin(AnalysisNode, 4, args)
 
 
 if __name__ == '__main__':

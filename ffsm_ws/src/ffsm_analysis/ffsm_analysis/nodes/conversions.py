@@ -191,6 +191,15 @@ def optimization_overrides(msg: TaskDefinition, scenario: Scenario) -> dict[str,
     return fields
 
 
+def job_overrides(request: Any, scenario: Scenario) -> dict[str, Any]:
+    """Worker ``task_overrides`` of optimizations and sweeps: task, x_e_ini, payload, limits."""
+    out = optimization_overrides(request.task, scenario)
+    out['payload'] = payload_from_msgs(request.payload, scenario)
+    out['limits'] = limits_from_msgs(request.limits, scenario)
+    out['search'] = search_from_msgs(request.search, scenario)
+    return out
+
+
 def pso_from_msgs(seq: Any, scenario: Scenario) -> tuple[dict[str, Any], Any, int, str]:
     """PSO settings mapping, bounds (or None), workers and scheduler address from PsoSettings."""
     spec = _optional(seq, 'pso')

@@ -18,9 +18,7 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
@@ -32,6 +30,7 @@ from ..config import load_scenario
 from ..mlcc import check_feasibility
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
+from . import spin
 from .analysis_node import LATCHED, error_kind
 
 
@@ -144,20 +143,7 @@ def joint_positions(traj: JointTrajectory) -> np.ndarray:
 
 def main(args: list[str] | None = None) -> None:
     """Run the planner node."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=2)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    spin(PlannerNode, 2, args)
 
 
 if __name__ == '__main__':
