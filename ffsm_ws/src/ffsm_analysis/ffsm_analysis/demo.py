@@ -24,9 +24,12 @@ from trajectory_msgs.msg import JointTrajectory
 from ffsm_msgs.msg import MlccResult
 from ffsm_msgs.srv import EvaluateMlcc
 
+from .config import load_scenario
+from .estimates import base_rotation_estimate
 from .nodes.analysis_node import LATCHED
 from .nodes.conversions import duration_to_sec
 from .plots import motion_figures
+from .tracking import TrajectoryTracker
 
 PAPER = {'A': dict(lam=0.6103, tonnes=18.31, binding='joint_torque', tau=499.43, phi=4.77),
          'B': dict(lam=0.0753, tonnes=2.26, binding='base_attitude', tau=math.nan, phi=4.98)}
@@ -116,6 +119,12 @@ def main(argv: list[str] | None = None) -> int:
             print(row(f'{label}, {conf}', r))
         print('\nThe printed case is degenerate (base inertia 7.5e4 kg m^2): see README, '
               '"Results versus the paper".')
+        for scen, _, label in SCENARIOS:
+            sc = load_scenario(scen)
+            tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('A')), sc.limits)
+            est = math.degrees(base_rotation_estimate(tr, sc.payload, PAPER['A']['lam']))
+            print(f'momentum estimate, {label}: carrying the paper\'s lambda = '
+                  f'{PAPER["A"]["lam"]} forces ~{est:.1f} deg of base rotation (limit 5 deg)')
         for scen, _, label in SCENARIOS:
             motions = {f'{c} (lambda = {results[(scen, c)].lambda_max:.4f})':
                        motion_arrays(results[(scen, c)]) for c in ('A', 'B')}

@@ -17,7 +17,6 @@ import traceback
 from typing import Any
 
 from geometry_msgs.msg import PoseStamped
-import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -105,7 +104,7 @@ class PlannerNode(Node):
             with self._lock:
                 self._playback, self._cursor = motion, 0
                 if self._timer is not None:
-                    self._timer.cancel()
+                    self.destroy_timer(self._timer)
                 self._timer = self.create_timer(max(dt / rate, 1e-3), self._tick)
 
     def _tick(self) -> None:
@@ -134,11 +133,6 @@ class PlannerNode(Node):
             tf.translation.x, tf.translation.y, tf.translation.z)
         ps.pose.orientation = tf.rotation
         self.pose_pub.publish(ps)
-
-
-def joint_positions(traj: JointTrajectory) -> np.ndarray:
-    """(k, n) joint positions of a JointTrajectory."""
-    return np.array([p.positions for p in traj.points])
 
 
 def main(args: list[str] | None = None) -> None:
