@@ -1,10 +1,33 @@
 """Test isolation: the in-process ROS graph of the tests gets its own DDS domain."""
 
 import os
+from pathlib import Path
 import random
+
+import pytest
 
 # A leftover node of a demo or another checkout on the same machine must not answer the tests'
 # service calls: pick a domain (1..101 keeps DDS ports out of the ephemeral range) unless the
 # caller fixed one for the test run.
 os.environ.setdefault('FFSM_TEST_DOMAIN_ID', str(random.randint(20, 101)))
 os.environ['ROS_DOMAIN_ID'] = os.environ['FFSM_TEST_DOMAIN_ID']
+
+
+YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
+
+
+@pytest.fixture(scope='module')
+def desc():
+    """The paper's DH description (models/paper_7dof.yaml)."""
+    from ffsm_analysis.model import load_description
+
+    return load_description(YAML_PATH)
+
+
+@pytest.fixture(scope='module')
+def system(desc):
+    """The paper's free-floating manipulator built from the YAML description."""
+    from ffsm_analysis.free_floating import FreeFloatingManipulator
+    from ffsm_analysis.model import build_model
+
+    return FreeFloatingManipulator(build_model(desc))

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.model import build_model, description_to_urdf, load_description
+from ffsm_analysis.model import build_model, description_to_urdf
 
 YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
 Q_A = np.deg2rad([-43.64, -30.52, -8.78, -80.62, 95.05, -155.86, 53.02])
@@ -22,16 +22,6 @@ def rel_err(a, b):
 
 def random_base(rng):
     return pin.SE3(Rotation.random(random_state=rng).as_matrix(), rng.uniform(-2.0, 2.0, 3))
-
-
-@pytest.fixture(scope='module')
-def desc():
-    return load_description(YAML_PATH)
-
-
-@pytest.fixture(scope='module')
-def system(desc):
-    return FreeFloatingManipulator(build_model(desc))
 
 
 @pytest.fixture()

@@ -10,13 +10,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 import yaml
 
-from ffsm_analysis.free_floating import FreeFloatingManipulator
 from ffsm_analysis.model import (
     ModelError,
     build_model,
     build_model_from_urdf,
     description_to_urdf,
-    load_description,
     parse_description,
 )
 
@@ -99,16 +97,6 @@ def random_q(rng, n=7):
 
 def rel_err(a, b):
     return np.linalg.norm(np.asarray(a) - np.asarray(b)) / max(np.linalg.norm(b), 1e-300)
-
-
-@pytest.fixture(scope='module')
-def desc():
-    return load_description(YAML_PATH)
-
-
-@pytest.fixture(scope='module')
-def system(desc):
-    return FreeFloatingManipulator(build_model(desc))
 
 
 @pytest.fixture()
