@@ -14,7 +14,6 @@ independent of the inverse kinematics, of the attitudes the full simulation repo
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from .payload import Payload
 from .tracking import TrajectoryTracker
@@ -44,4 +43,5 @@ def base_rotation_estimate(tracker: TrajectoryTracker, payload: Payload, lam: fl
         h = r_l @ inertia.inertia @ r_l.T @ w_e + inertia.mass * np.cross(p_l - c0, v_l)
         acc += np.linalg.solve(r_b0 @ i_b @ r_b0.T, h) * dt
     sysm.set_payload(None)
-    return float(np.linalg.norm(pin.log3(pin.exp3(acc))))
+    # The accumulated rotation vector, not wrapped to [0, pi]: an order of magnitude.
+    return float(np.linalg.norm(acc))

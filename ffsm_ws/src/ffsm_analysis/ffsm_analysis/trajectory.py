@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+MAX_SAMPLES = 100_000     # bounds memory (a 13x13 mass matrix per sample) and run time
+
 
 class TaskError(ValueError):
     """Invalid task definition; the message names the field."""
@@ -91,8 +93,9 @@ class CartesianPath:
         if n_steps < 1 or abs(steps - n_steps) > 1e-6 * max(1.0, steps):
             raise TaskError(f'task.control_period: total_time / control_period = {steps:.6g} '
                             'must be a positive integer')
-        if n_steps > 1_000_000:
-            raise TaskError(f'task.control_period: {n_steps} samples is too many (max 1e6)')
+        if n_steps > MAX_SAMPLES:
+            raise TaskError(f'task.control_period: {n_steps} samples is too many (at most '
+                            f'{MAX_SAMPLES}: raise the control period or shorten the motion)')
         times = np.arange(n_steps + 1) * dt
         s, ds, _ = profile.evaluate(times)
         dp = goal.translation - start.translation

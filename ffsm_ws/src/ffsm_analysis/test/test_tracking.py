@@ -191,3 +191,9 @@ def test_incompetent_when_limits_too_tight(variant):
 def test_bad_tasks_name_the_field(variant, kw, field):
     with pytest.raises(TaskError, match=field):
         TrajectoryTracker(variant.system, variant.task(**kw), variant.limits)
+
+
+def test_too_many_samples_is_rejected(variant):
+    with pytest.raises(TaskError, match='control_period'):
+        TrajectoryTracker(variant.system, variant.task(total_time=1e5, accel_time=10.0,
+                                                       decel_time=10.0, dt=0.1), variant.limits)
