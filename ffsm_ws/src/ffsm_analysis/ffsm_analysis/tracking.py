@@ -3,8 +3,9 @@
 At each sample i (t_i = i dt) with state (q_i, base pose_i):
 
 1. ``J*`` and ``J_bm`` from the mass matrix and EE Jacobian (Eqs. 3-4);
-2. ``qdot_i = A^+ b`` (Eq. 10) with ``A = J*`` in mode 1, ``A = [J*_v; J_bm,w]`` in modes 2/3, and
-   ``b`` the desired velocity plus an optional closed-loop correction ``K e_i``;
+2. ``qdot_i = A^+ b`` (Eq. 10) with ``A = J*`` in mode 1, ``A = [J*_v; J_bm,w]`` in modes 2/3
+   (``[J*_w; J_bm,w]`` when the orientation is tracked, ``tracked='orientation'``), and ``b`` the
+   desired velocity plus an optional closed-loop correction ``K e_i``;
 3. ``q_{i+1} = q_i + qdot_i dt`` (Eq. 11); the base twist ``J_bm qdot_i`` (Eq. 12) is integrated
    on SE(3) (Eq. 13, exponential map instead of adding Euler angles);
 4. base attitude ``Phi_b`` = ZYX Euler angles of ``R_b0^T R_b``;
@@ -55,6 +56,7 @@ class TrackingTask:
     mode: TrackingMode = TrackingMode.POSE
     base_attitude_final: np.ndarray | None = None   # 3x3, mode 3 only
     feedback_gain: float = 0.0                       # 1/s, closed-loop correction K
+    tracked: str = 'position'                        # modes 2/3: 'position' or 'orientation'
 
     def profile(self) -> TrapezoidalProfile:
         """Trapezoidal velocity profile of the task."""
@@ -215,6 +217,10 @@ class TrajectoryTracker:
         except ValueError as exc:
             raise TaskError(f'task.tracking_mode: unknown mode {task.mode}') from exc
         self.mode = mode
+        if task.tracked not in ('position', 'orientation'):
+            raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
+                            f'{task.tracked!r}')
+        self._rows = slice(0, 3) if task.tracked == 'position' else slice(3, 6)
         self.limits = limits.validated(n)
         self.q0 = system.configuration(q_ini, task.base_pose_ini)
         self.start = system.ee_pose(self.q0)
@@ -334,8 +340,10 @@ class TrajectoryTracker:
             return j_star, self.path.velocity[i] + gain * np.r_[e_p, e_r]
         r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         e_b = pin.log3(self.base_rot[i] @ r_b.T)
-        a = np.vstack((j_star[:3], r_b @ j_bm[3:]))
-        return a, np.r_[self.path.velocity[i, :3] + gain * e_p, self.base_w[i] + gain * e_b]
+        rows = self._rows
+        e_x = e_p if rows.start == 0 else pin.log3(self.path.rotation[i] @ r_e.T)
+        a = np.vstack((j_star[rows], r_b @ j_bm[3:]))
+        return a, np.r_[self.path.velocity[i, rows] + gain * e_x, self.base_w[i] + gain * e_b]
 
     def tracking_error(self, res: TrackingResult) -> np.ndarray:
         """End-effector ``[position (m), orientation (rad)]`` error of a run against the path."""

@@ -197,3 +197,19 @@ def test_too_many_samples_is_rejected(variant):
     with pytest.raises(TaskError, match='control_period'):
         TrajectoryTracker(variant.system, variant.task(total_time=1e5, accel_time=10.0,
                                                        decel_time=10.0, dt=0.1), variant.limits)
+
+
+def test_orientation_tracking_with_fixed_base_attitude(paper):
+    sc = paper
+    q = sc.configuration('A')
+    start = sc.system.ee_pose_fixed_base(q)
+    goal = pin.SE3(start.rotation @ pin.exp3(np.array([0.02, -0.01, 0.015])), start.translation)
+    tr = TrajectoryTracker(sc.system, sc.task(q, ee_pose_des=goal, tracked='orientation',
+                                              mode=TrackingMode.POSITION_FIXED_BASE_ATTITUDE),
+                           sc.limits)
+    r = tr.simulate(None, 0.0, early_exit=False)
+    assert np.abs(r.base_euler).max() < 1e-12       # the base attitude is held
+    assert r.ee_error[:, 1].max() < 1e-4            # orientation tracked (rad)
+    assert r.ee_error[:, 0].max() > 1e-3            # position is free in this mode
+    with pytest.raises(TaskError, match='tracked_quantity'):
+        TrajectoryTracker(sc.system, sc.task(q, tracked='velocity'), sc.limits)

@@ -49,3 +49,9 @@ uint8 tracking_mode
 # interpolated from the initial base attitude with the same trapezoidal profile.
 # Empty => node default.
 geometry_msgs/Quaternion[<=1] base_attitude_final
+
+# Modes 2 and 3 only: which end-effector quantity is tracked besides the base attitude
+# ("position (or orientation) tracking", paper Sec. 3). TRACK_POSITION (0) is the default.
+uint8 TRACK_POSITION=0
+uint8 TRACK_ORIENTATION=1
+uint8 tracked_quantity

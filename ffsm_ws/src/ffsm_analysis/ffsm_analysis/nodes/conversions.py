@@ -165,10 +165,15 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, A
     if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
         base_final = (quaternion_to_matrix(final, 'task.base_attitude_final') if final
                       else base.rotation.copy())
+    tracked = {TaskDefinition.TRACK_POSITION: 'position',
+               TaskDefinition.TRACK_ORIENTATION: 'orientation'}.get(int(msg.tracked_quantity))
+    if tracked is None:
+        raise RequestError(f'task.tracked_quantity: unknown value {msg.tracked_quantity} '
+                           '(0 position, 1 orientation)')
     return dict(ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
                 accel_time=times['accel_time'], decel_time=times['decel_time'],
                 dt=times['control_period'], mode=TrackingMode(mode),
-                base_attitude_final=base_final)
+                base_attitude_final=base_final, tracked=tracked)
 
 
 def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
