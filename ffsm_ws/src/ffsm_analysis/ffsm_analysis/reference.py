@@ -20,8 +20,9 @@ from .tracking import TrackingMode, TrajectoryTracker
 def reference_run(tracker: TrajectoryTracker, payload: Payload | None,
                   lam: float) -> dict[str, np.ndarray]:
     """Simulate every sample of the task (pose tracking, mode 1) and return the record."""
-    if tracker.mode != TrackingMode.POSE or tracker.task.feedback_gain != 0.0:
-        raise ValueError('reference_run: only open-loop pose tracking (mode 1, K = 0)')
+    if (tracker.mode != TrackingMode.POSE or tracker.task.feedback_gain != 0.0
+            or tracker.task.momentum is not None):
+        raise ValueError('reference_run: only open-loop pose tracking (mode 1, K = 0, h = 0)')
     sysm = tracker.system
     sysm.set_payload(payload, lam)
     path, dt = tracker.path, tracker.task.dt

@@ -57,6 +57,7 @@ class TrackingTask:
     base_attitude_final: np.ndarray | None = None   # 3x3, mode 3 only
     feedback_gain: float = 0.0                       # 1/s, closed-loop correction K
     tracked: str = 'position'                        # modes 2/3: 'position' or 'orientation'
+    momentum: np.ndarray | None = None               # [P; L_G] (N s, N m s), None: zero (Eq. 2)
 
     def profile(self) -> TrapezoidalProfile:
         """Trapezoidal velocity profile of the task."""
@@ -221,6 +222,12 @@ class TrajectoryTracker:
             raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
                             f'{task.tracked!r}')
         self._rows = slice(0, 3) if task.tracked == 'position' else slice(3, 6)
+        self._momentum = None
+        if task.momentum is not None:
+            h0 = np.asarray(task.momentum, dtype=float)
+            if h0.shape != (6,) or not np.all(np.isfinite(h0)):
+                raise TaskError('task.initial_momentum: expected 6 finite numbers [P; L]')
+            self._momentum = h0 if np.any(h0) else None
         self.limits = limits.validated(n)
         self.q0 = system.configuration(q_ini, task.base_pose_ini)
         self.start = system.ee_pose(self.q0)
@@ -269,6 +276,7 @@ class TrajectoryTracker:
         ee_frame = sysm.ee_id
         potrf, potrs = lapack.dpotrf, lapack.dpotrs
         closed_loop = mode != TrackingMode.POSE or gain > 0.0
+        drift = self._momentum is not None
         violation = None
         done = 0
         block_start = 0
@@ -289,6 +297,10 @@ class TrajectoryTracker:
                 a, b = self._closed_loop_rows(i, q, j_star, g_map[:6])
             else:
                 a, b = j_star, vel_d[i]
+            if drift:
+                # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
+                v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q))
+                b = b - self._drift_rows(q, jac[:, :6] @ v_drift, v_drift)
             # (2) qdot = A^+ b (Eq. 10): minimum-norm solution via the 6x6 normal matrix.
             c_a, info = potrf(a @ a.T, lower=1)
             if info != 0:
@@ -297,6 +309,8 @@ class TrajectoryTracker:
                 break
             y, _ = potrs(c_a, b, lower=1)
             v = g_map @ (a.T @ y)                             # [J_bm qdot; qdot]
+            if drift:
+                v[:6] += v_drift
             v_arr[i] = v
             m_arr[i] = m
             h_arr[i] = pin.nonLinearEffects(model, data, q, v)
@@ -327,6 +341,22 @@ class TrajectoryTracker:
             limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
             tracker=self)
         return res
+
+    def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray) -> np.ndarray:
+        """Local base twist carrying the momentum [P; L_G] at zero joint rates (Eqs. 1-2)."""
+        r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        p, l_g = self._momentum[:3], self._momentum[3:]
+        l_o = l_g + np.cross(com - q[:3], p)          # angular momentum about the base origin
+        h_local = np.r_[r_b.T @ p, r_b.T @ l_o]
+        return lapack.dpotrs(c_b, h_local, lower=1)[0]
+
+    def _drift_rows(self, q: np.ndarray, ee_drift: np.ndarray,
+                    v_drift: np.ndarray) -> np.ndarray:
+        """Part of the right-hand side of Eq. 10 produced by the momentum drift."""
+        if self.mode == TrackingMode.POSE:
+            return ee_drift
+        r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        return np.r_[ee_drift[self._rows], r_b @ v_drift[3:]]
 
     def _closed_loop_rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
                           j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -153,6 +153,7 @@ def _task_request(**task_fields):
      'task.control_period'),
     (lambda: _task_request(tracking_mode=7), 'task.tracking_mode'),
     (lambda: _task_request(tracking_mode=2, tracked_quantity=5), 'task.tracked_quantity'),
+    (lambda: _task_request(initial_momentum=[1.0, 2.0]), 'task.initial_momentum'),
     (lambda: _task_request(named_configuration='Z'), 'task.named_configuration'),
 ])
 def test_bad_task_requests_are_rejected_and_node_keeps_serving(ros, make, field):

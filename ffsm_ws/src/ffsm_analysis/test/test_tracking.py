@@ -213,3 +213,28 @@ def test_orientation_tracking_with_fixed_base_attitude(paper):
     assert r.ee_error[:, 0].max() > 1e-3            # position is free in this mode
     with pytest.raises(TaskError, match='tracked_quantity'):
         TrajectoryTracker(sc.system, sc.task(q, tracked='velocity'), sc.limits)
+
+
+def test_nonzero_initial_momentum_is_conserved(variant):
+    sysm = variant.system
+    h0 = np.array([40.0, -20.0, 10.0, 3000.0, -1500.0, 800.0])     # [P (N s); L_G (N m s)]
+    tr = tracker(variant, momentum=h0)
+    r = tr.simulate(variant.payload, 0.1, early_exit=False)
+    sysm.set_payload(variant.payload, 0.1)
+    mass = sum(inertia.mass for inertia in sysm.model.inertias[1:])
+    c0 = sysm.center_of_mass(np.r_[r.base[0], r.q[0]])
+    for i in range(0, r.times.size, 100):
+        q = np.r_[r.base[i], r.q[i]]
+        h = sysm.centroidal_momentum(q, np.r_[r.base_twist_local[i], r.qdot[i]])
+        assert np.allclose(h, h0, rtol=1e-9, atol=1e-9 * np.abs(h0).max())
+    # The CoM drifts with P / m (first-order Euler error as in the zero-momentum case).
+    c_end = sysm.center_of_mass(np.r_[r.base[-1], r.q[-1]])
+    sysm.set_payload(None)
+    assert np.linalg.norm(c_end - c0 - h0[:3] / mass * r.times[-1]) < 2e-3
+    # The end effector still follows the commanded inertial path.
+    assert r.ee_error[:, 0].max() < 2e-2
+    plain = tracker(variant).simulate(variant.payload, 0.1, early_exit=False)
+    assert not np.allclose(plain.q, r.q)            # the drift changes the joint path
+    zero = tracker(variant, momentum=np.zeros(6)).simulate(variant.payload, 0.1,
+                                                            early_exit=False)
+    assert np.array_equal(zero.q, plain.q)

@@ -55,3 +55,7 @@ geometry_msgs/Quaternion[<=1] base_attitude_final
 uint8 TRACK_POSITION=0
 uint8 TRACK_ORIENTATION=1
 uint8 tracked_quantity
+
+# Initial momentum of the whole system [P (N s); L (N m s)]: linear momentum and angular
+# momentum about the system centre of mass, inertial axes. Empty => zero (the paper's Eq. 2).
+float64[] initial_momentum

@@ -170,10 +170,12 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, A
     if tracked is None:
         raise RequestError(f'task.tracked_quantity: unknown value {msg.tracked_quantity} '
                            '(0 position, 1 orientation)')
+    momentum = (_finite_list(msg.initial_momentum, 'task.initial_momentum', 6)
+                if len(msg.initial_momentum) else None)
     return dict(ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
                 accel_time=times['accel_time'], decel_time=times['decel_time'],
                 dt=times['control_period'], mode=TrackingMode(mode),
-                base_attitude_final=base_final, tracked=tracked)
+                base_attitude_final=base_final, tracked=tracked, momentum=momentum)
 
 
 def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
