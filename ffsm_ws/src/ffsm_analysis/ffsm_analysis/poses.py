@@ -37,9 +37,3 @@ def euler_zyx(rot: np.ndarray) -> np.ndarray:
     sp = 1.0 if sp > 1.0 else (-1.0 if sp < -1.0 else sp)
     return np.array([math.atan2(rot[1, 0], rot[0, 0]), math.asin(sp),
                      math.atan2(rot[2, 1], rot[2, 2])])
-
-
-def pose_error(actual: pin.SE3, desired: pin.SE3) -> np.ndarray:
-    """Error ``[p_d - p, log3(R_d R^T)]`` in the inertial frame (m, rad)."""
-    return np.r_[desired.translation - actual.translation,
-                 pin.log3(desired.rotation @ actual.rotation.T)]

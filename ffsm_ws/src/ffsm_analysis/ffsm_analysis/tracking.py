@@ -194,10 +194,8 @@ class TrackingResult:
                   (m['joint_angle'] / lim.tol_q, ConstraintKind.JOINT_ANGLE),
                   (m['base_attitude'] / lim.tol_base_attitude, ConstraintKind.BASE_ATTITUDE),
                   (m['joint_torque'] / lim.tol_tau, ConstraintKind.JOINT_TORQUE)]
-        score, kind = min(((s.min(), k) for s, k in scored), key=lambda x: x[0])
-        idx = int(np.argmin(dict((k, s) for s, k in scored)[kind]))
-        del score
-        return self.peak(kind, idx)
+        ratios, kind = min(scored, key=lambda item: item[0].min())
+        return self.peak(kind, int(np.argmin(ratios)))
 
 
 class TrajectoryTracker:

@@ -270,3 +270,17 @@ def test_bad_base_inertia_names_base(raw_spec):
     spec = _mutate(raw_spec, lambda s: s['base']['inertia'].update(ixy=1e6))
     with pytest.raises(ModelError, match=r'^base\.inertia'):
         parse_description(spec)
+
+
+def test_load_model_by_suffix(tmp_path):
+    from ffsm_analysis.model import load_description, load_model
+
+    yaml_model = load_model(YAML_PATH)
+    urdf_path = tmp_path / 'arm.urdf'
+    urdf_path.write_text(description_to_urdf(load_description(YAML_PATH)), encoding='utf-8')
+    urdf_model = load_model(urdf_path)
+    assert yaml_model.nv == urdf_model.nv == 13
+    mass = sum(i.mass for i in yaml_model.inertias)
+    assert mass == pytest.approx(sum(i.mass for i in urdf_model.inertias))
+    with pytest.raises(ModelError, match='model file'):
+        load_model(tmp_path / 'arm.sdf')
