@@ -34,7 +34,8 @@ def test_trapezoid_profile_integrates_to_one():
     t = np.linspace(0.0, 80.0, 80001)
     s, ds, dds = p.evaluate(t)
     assert s[0] == 0.0 and s[-1] == pytest.approx(1.0)
-    assert np.trapezoid(ds, t) == pytest.approx(1.0, abs=1e-9)
+    integral = np.sum(0.5 * (ds[1:] + ds[:-1]) * np.diff(t))   # trapezoid rule (numpy 1 and 2)
+    assert integral == pytest.approx(1.0, abs=1e-9)
     assert np.allclose(np.gradient(s, t), ds, atol=1e-6)
     assert ds.max() == pytest.approx(1.0 / 60.0) and dds.max() == pytest.approx(1 / 1200.0)
 
