@@ -127,7 +127,7 @@ def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
     payload, _, search = problem_of(sc, task_overrides)
-    res = evaluate_mlcc(tracker, payload, search)
+    res = evaluate_mlcc(tracker, payload, search, complete_motion=False)
     return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
                           float(res.lambda_max), True, int(res.evaluations))
 
@@ -172,8 +172,8 @@ def optimize_initial_configuration(
         settings: PsoSettings | Mapping[str, Any] | None = None,
         executor: Executor | None = None, callback: ProgressCallback | None = None, *,
         minimize: bool = False, bounds: tuple[Sequence[float], Sequence[float]] | None = None,
-        task_overrides: Mapping[str, Any] | None = None, cache: bool = True
-        ) -> OptimizationResult:
+        task_overrides: Mapping[str, Any] | None = None, cache: bool = True,
+        cancel: Callable[[], bool] | None = None) -> OptimizationResult:
     """Search the seed q_r whose IK configuration q_ini has the largest MLCC (Section 4).
 
     ``settings``: a :class:`PsoSettings`, or a mapping applied over the scenario's ``pso``
@@ -181,7 +181,9 @@ def optimize_initial_configuration(
     [q_min, q_max].  ``executor.map`` evaluates each generation (default: serial); results do
     not depend on it.  ``callback(generation, lambda_best, evaluations, elapsed)`` may return True
     to stop after the current generation.  ``minimize=True`` is the contrast run (smallest MLCC).
-    ``cache`` skips re-evaluating bit-identical seeds.
+    ``cache`` skips re-evaluating bit-identical seeds.  ``cancel()`` is polled between particle
+    evaluations: True stops the run within one evaluation (the interrupted generation is
+    discarded, the best so far returned with ``canceled``).
     """
     t0 = time.perf_counter()
     key = scenario_key(scenario_name_or_path)
@@ -213,7 +215,7 @@ def optimize_initial_configuration(
         for k, x in zip(keys, xs, strict=True):
             if not (cache and k in seen) and k not in todo:
                 todo[k] = x
-        outs = ex.map(fn, list(todo.values()))
+        outs = ex.map(fn, list(todo.values()), cancel)
         fresh = dict(zip(todo, outs, strict=True))
         for out in outs:
             stats['mlcc'] += out.mlcc_evaluations
@@ -229,9 +231,12 @@ def optimize_initial_configuration(
 
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
-    ik, tracker = solve_seed(sc, pr.x_best, overrides)
     payload, _, search = problem_of(sc, overrides)
-    mlcc = evaluate_mlcc(tracker, payload, search) if tracker is not None else None
+    if pr.generations_done:
+        ik, tracker = solve_seed(sc, pr.x_best, overrides)
+        mlcc = evaluate_mlcc(tracker, payload, search) if tracker is not None else None
+    else:                                # canceled before the first generation was complete
+        ik, mlcc = None, None
     if mlcc is None:
         lam = math.nan
     elif not mlcc.competent and minimize:
@@ -239,7 +244,8 @@ def optimize_initial_configuration(
     else:
         lam = float(mlcc.lambda_max)
     return OptimizationResult(
-        q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik.success else None, mlcc=mlcc,
+        q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik is not None and ik.success else None,
+        mlcc=mlcc,
         lambda_best=lam, history=[lambda_of_fitness(f, minimize) for f in pr.history],
         evaluations=pr.evaluations, mlcc_evaluations=stats['mlcc'],
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,

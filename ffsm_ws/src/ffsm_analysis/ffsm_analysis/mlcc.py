@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 
 @dataclass
@@ -127,6 +127,13 @@ def repeated_line_search(
     return done(True, best, st.max_refinements, False)
 
 
+class RunOutcome(NamedTuple):
+    """What the search keeps of a tracking run it no longer needs in full."""
+
+    feasible: bool
+    violation: Any
+
+
 @dataclass
 class MlccResult:
     """MLCC of one task and joint path (Eqs. 15-16) with the motion at lambda_max."""
@@ -147,12 +154,30 @@ class MlccResult:
 
 
 def evaluate_mlcc(tracker: Any, payload: Any,
-                  settings: SearchSettings | None = None) -> MlccResult:
-    """MLCC of ``tracker``'s task for ``payload`` (Fig. 2): line search over tracking runs."""
+                  settings: SearchSettings | None = None,
+                  complete_motion: bool = True) -> MlccResult:
+    """MLCC of ``tracker``'s task for ``payload`` (Fig. 2): line search over tracking runs.
+
+    The motion of an incompetent task (infeasible even at lambda = 0) is, with
+    ``complete_motion``, the whole path at lambda = 0 (one more run without early exit) rather
+    than the prefix up to the first violation; its ``complete``/``feasible`` say what it is.
+    """
+    kept: list[Evaluation] = []
 
     def evaluate(lam: float) -> Evaluation:
         r = tracker.simulate(payload, lam, early_exit=True)
-        return Evaluation(lam, r.feasible, r.feasible and r.near_boundary(), r)
+        e = Evaluation(lam, r.feasible, r.feasible and r.near_boundary(), r)
+        # Memory stays bounded by two motions: only the newest run and the newest feasible one
+        # keep their arrays; the others keep what the search reads (feasible, violation).
+        if e.feasible:
+            for old in kept:
+                old.detail = RunOutcome(old.detail.feasible, old.detail.violation)
+            kept[:] = [e]
+        else:
+            for old in kept[1:]:
+                old.detail = RunOutcome(old.detail.feasible, old.detail.violation)
+            kept[:] = kept[:1] + [e]
+        return e
 
     def near(best: Evaluation, upper: Evaluation) -> bool:
         v = upper.detail.violation
@@ -167,6 +192,8 @@ def evaluate_mlcc(tracker: Any, payload: Any,
     # (it keeps the payload from growing), reported with its worst value at lambda_max.
     above = [e for e in sr.trace if not e.feasible and e.lam > lam]
     if not sr.competent:
+        if complete_motion and not motion.complete:
+            motion = tracker.simulate(payload, 0.0, early_exit=False)
         v = motion.violation
         binding = (v.kind, v.index, v.time, v.value, v.limit)
     elif above and above[-1].detail.violation is not None:

@@ -327,6 +327,44 @@ def description_to_urdf(desc: RobotDescription) -> str:
     return '\n'.join(out)
 
 
+MAX_MAGNITUDE = 1e12     # kg, kg m^2: larger values are unit errors, not spacecraft
+
+
+def check_model_inertias(model: pin.Model, source: str) -> None:
+    """Every body of ``model`` must be a physical rigid body (after fixed joints are merged).
+
+    Finite mass in [0, MAX_MAGNITUDE] kg, a symmetric positive semi-definite inertia that
+    satisfies the triangle inequality; the base and the last body (which carries the payload)
+    need a positive mass and a positive-definite inertia; a massless body must have no inertia.
+    """
+    last = model.njoints - 1
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        name = model.names[j]
+        what = f'{source}: body of joint {name!r}'
+        m, mat = float(inertia.mass), np.asarray(inertia.inertia, dtype=float)
+        if not (math.isfinite(m) and np.all(np.isfinite(mat)) and np.all(np.isfinite(
+                inertia.lever))):
+            raise ModelError(f'{what}: mass, centre of mass and inertia must be finite')
+        if not 0.0 <= m <= MAX_MAGNITUDE or np.max(np.abs(mat)) > MAX_MAGNITUDE:
+            raise ModelError(f'{what}: mass {m:.6g} kg or inertia outside [0, '
+                             f'{MAX_MAGNITUDE:.0e}]')
+        if j in (1, last):
+            if m <= 0.0:
+                role = 'the base' if j == 1 else 'the last link (it carries the payload)'
+                raise ModelError(f'{what}: {role} needs a mass > 0, got {m:.6g} kg')
+            check_inertia(mat, f'{what} inertia')
+        elif m == 0.0:
+            if np.any(mat != 0.0):
+                raise ModelError(f'{what}: massless body with non-zero inertia')
+        else:
+            eig = np.linalg.eigvalsh(0.5 * (mat + mat.T))
+            if not np.allclose(mat, mat.T, rtol=1e-9, atol=1e-12) or eig[0] < -1e-12 * max(
+                    eig[-1], 1.0) or eig[0] + eig[1] < eig[2] * (1 - 1e-9) - 1e-12:
+                raise ModelError(f'{what} inertia: not a physical rigid body (principal '
+                                 f'moments {eig.tolist()})')
+
+
 def build_model_from_urdf(urdf: str | Path, ee_frame: str = 'ee_link') -> pin.Model:
     """Load a URDF (root link = base) with a free-flyer root joint; add the ``ee`` frame.
 
@@ -347,6 +385,7 @@ def build_model_from_urdf(urdf: str | Path, ee_frame: str = 'ee_link') -> pin.Mo
     for jid in range(2, model.njoints):
         if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
             raise ModelError(f'robot_description: joint {model.names[jid]!r} is not a 1-DOF joint')
+    check_model_inertias(model, 'robot_description')
     model.gravity = pin.Motion.Zero()
     return model
 

@@ -23,6 +23,7 @@ import multiprocessing as mp
 import os
 from pathlib import Path
 import threading
+import time
 from typing import Any
 
 START_METHODS = ('spawn', 'forkserver', 'fork')
@@ -60,16 +61,50 @@ def warm_scenario(scenario: str | None) -> None:
         cached_scenario(scenario)
 
 
+class EvaluationCanceled(Exception):
+    """``Executor.map`` stopped because its ``cancel()`` callback returned True."""
+
+
+def watch_parent(parent_pid: int, period: float = 0.5) -> None:
+    """Exit this worker process as soon as its parent ``parent_pid`` is gone.
+
+    A node killed with SIGKILL cannot close its pool; without this its workers would be left
+    running (re-parented to init).
+    """
+    def loop() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(period)
+
+    threading.Thread(target=loop, name='ffsm-parent-watch', daemon=True).start()
+
+
+def _worker_init(parent_pid: int, initializer: Callable[..., None] | None,
+                 initargs: tuple) -> None:
+    watch_parent(parent_pid)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+Cancel = Callable[[], bool] | None
+POLL_S = 0.05
+
+
 class Executor:
-    """``map(fn, items) -> list`` in item order; a context manager that closes its workers."""
+    """``map(fn, items, cancel) -> list`` in item order; a context manager closing its workers.
+
+    ``cancel()`` is polled between evaluations: once it returns True no further item starts,
+    the ones running finish, and :class:`EvaluationCanceled` is raised.
+    """
 
     workers: int = 1
 
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
         raise NotImplementedError
 
-    def close(self) -> None:
-        """Release workers (idempotent)."""
+    def close(self, terminate: bool = False) -> None:
+        """Release workers (idempotent); ``terminate`` kills running evaluations."""
 
     def __enter__(self) -> Executor:
         return self
@@ -81,15 +116,21 @@ class Executor:
 class SerialExecutor(Executor):
     """Evaluate in order in the calling process."""
 
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
-        return [fn(x) for x in items]
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
+        out = []
+        for x in items:
+            if cancel is not None and cancel():
+                raise EvaluationCanceled
+            out.append(fn(x))
+        return out
 
 
 class ProcessExecutor(Executor):
     """Process pool; ``workers = 0`` uses ``os.cpu_count()`` processes.
 
     ``scenario`` (name or path) is pre-built in every worker by the initializer; ``initializer``
-    and ``initargs`` replace that when given.
+    and ``initargs`` replace that when given.  Every worker exits by itself when this process
+    dies (:func:`watch_parent`).
     """
 
     def __init__(self, workers: int = 0, scenario: str | None = None,
@@ -109,18 +150,34 @@ class ProcessExecutor(Executor):
             initargs = (scenario_key(scenario) if scenario else None,)
         self._pool: cf.ProcessPoolExecutor | None = cf.ProcessPoolExecutor(
             max_workers=self.workers, mp_context=mp.get_context(start_method),
-            initializer=initializer, initargs=initargs)
+            initializer=_worker_init, initargs=(os.getpid(), initializer, initargs))
 
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
         if self._pool is None:
             raise RuntimeError('ProcessExecutor: already closed')
-        # chunksize 1: one evaluation costs 0.2-1 s, so load balance beats batching.
-        return list(self._pool.map(fn, items, chunksize=1))
+        # One future per item: one evaluation costs 0.1-1 s, so load balance beats batching,
+        # and cancel takes effect within one evaluation.
+        futures = [self._pool.submit(fn, x) for x in items]
+        pending = set(futures)
+        try:
+            while pending:
+                _, pending = cf.wait(pending, timeout=POLL_S, return_when=cf.FIRST_COMPLETED)
+                if pending and cancel is not None and cancel():
+                    raise EvaluationCanceled
+            return [f.result() for f in futures]
+        finally:
+            for f in pending:
+                f.cancel()
 
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+    def close(self, terminate: bool = False) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list(getattr(pool, '_processes', {}).values())
+        if terminate:
+            for p in procs:
+                p.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskExecutor(Executor):
@@ -128,7 +185,9 @@ class DaskExecutor(Executor):
 
     Workers need ``ffsm_analysis`` importable and build scenarios lazily
     (:func:`cached_scenario`).  A client created here is closed by :meth:`close`; a client passed
-    in is left open.
+    in is left open.  A scheduler address is operator configuration (node parameter
+    ``dask_scheduler_address``), never request data: a dask client unpickles what the cluster
+    sends back.
     """
 
     def __init__(self, address: Any) -> None:
@@ -149,17 +208,27 @@ class DaskExecutor(Executor):
         """The dask client."""
         return self._client
 
-    def map(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> list:
+    def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
         if self._client is None:
             raise RuntimeError('DaskExecutor: already closed')
+        from distributed import wait
+
         futures = self._client.map(fn, list(items), pure=False)
         try:
+            while cancel is not None:
+                try:
+                    wait(futures, timeout=POLL_S)
+                    break
+                except TimeoutError:          # distributed's wait raises on its timeout
+                    if cancel():
+                        self._client.cancel(futures)
+                        raise EvaluationCanceled from None
             return list(self._client.gather(futures))
         finally:
             for fut in futures:
                 fut.release()
 
-    def close(self) -> None:
+    def close(self, terminate: bool = False) -> None:
         if self._client is not None and self._owned:
             self._client.close()
         self._client = None

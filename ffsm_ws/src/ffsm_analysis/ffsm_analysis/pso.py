@@ -43,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from .parallel import EvaluationCanceled
+
 UPDATES = ('standard', 'paper')
 BOUNDARIES = ('clip', 'reflect')
 
@@ -170,6 +172,8 @@ def particle_swarm(fitness: Callable[[np.ndarray], float], lo: Sequence[float],
     run in parallel, e.g. ``executor.map``.  ``callback(generation, f_best, evaluations, elapsed)``
     runs after every generation; a truthy return stops the run after that generation and the best
     so far is returned with ``canceled=True`` (unless it was the last generation anyway).
+    ``map_fn`` may raise :class:`~ffsm_analysis.parallel.EvaluationCanceled` to stop inside a
+    generation (that generation is discarded; the best so far is returned, canceled).
     """
     st = (settings if isinstance(settings, PsoSettings)
           else PsoSettings.from_dict(settings)).validated()
@@ -184,7 +188,10 @@ def particle_swarm(fitness: Callable[[np.ndarray], float], lo: Sequence[float],
     x = lo_a + rng.random((p, r)) * span
     v = (2.0 * rng.random((p, r)) - 1.0) * vfinite
 
-    f = _values(mapper(fitness, list(x.copy())), p)
+    try:
+        f = _values(mapper(fitness, list(x.copy())), p)
+    except EvaluationCanceled:       # canceled inside the first generation: nothing is known
+        return PsoResult(x[0].copy(), math.inf, [], 0, 0, time.perf_counter() - t0, True, st)
     pbest, pbest_f = x.copy(), f.copy()
     i = int(np.argmin(f))
     gbest, gbest_f = x[i].copy(), float(f[i])
@@ -213,7 +220,11 @@ def particle_swarm(fitness: Callable[[np.ndarray], float], lo: Sequence[float],
             x = np.where(below, 2.0 * lo_a - x, np.where(above, 2.0 * hi_a - x, x))
             x = np.clip(x, lo_a, hi_a)
             v[below | above] *= -1.0
-        f = _values(mapper(fitness, list(x.copy())), p)
+        try:
+            f = _values(mapper(fitness, list(x.copy())), p)
+        except EvaluationCanceled:   # within one particle evaluation: keep the best so far
+            canceled = True
+            break
         evaluations += p
         better = f < pbest_f
         pbest[better] = x[better]

@@ -55,7 +55,14 @@ from .intervals import (  # noqa: E402
     format_intervals,
 )
 from .mlcc import evaluate_mlcc  # noqa: E402
-from .parallel import Executor, SerialExecutor, cached_scenario, make_executor, scenario_key  # noqa: E402,E501
+from .parallel import (  # noqa: E402,E501
+    EvaluationCanceled,
+    Executor,
+    SerialExecutor,
+    cached_scenario,
+    make_executor,
+    scenario_key,
+)
 from .poses import pose_from_vector, vector_from_pose  # noqa: E402
 from .tracking import TrackingResult, TrajectoryTracker  # noqa: E402
 
@@ -345,7 +352,7 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     ``seed``); each one is solved by the IK to x_e_ini (failures counted and skipped), then its
     MLCC and constraint curves are computed by ``executor`` (default serial) in chunks of
     ``chunk_size`` items (default: 1 serial, else 2 per worker).  ``progress(done, total,
-    elapsed)`` runs after each chunk; ``cancel()`` returning True stops after the current chunk.
+    elapsed)`` runs after each chunk; ``cancel()`` returning True stops within one configuration.
     ``attainable``: competent lambda_max values clustered with ``cluster_gap``.  Each solved
     configuration gets a ``feasible_set``: its grid intervals refined with its (feasible)
     lambda_max; ``allowable`` is the union of the grid points feasible for at least one
@@ -372,7 +379,11 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     results: list[dict[str, Any]] = []
     canceled = False
     for start in range(0, n, chunk):
-        results.extend(ex.map(job, items[start:start + chunk]))
+        try:
+            results.extend(ex.map(job, items[start:start + chunk], cancel))
+        except EvaluationCanceled:      # within one configuration; the chunk is discarded
+            canceled = True
+            break
         if progress is not None:
             progress(len(results), n, time.perf_counter() - t0)
         if len(results) < n and cancel is not None and cancel():

@@ -30,11 +30,13 @@ SCENARIO = 'variant_base_inertia'
 
 
 @pytest.fixture(scope='module')
-def ros():
+def ros(tmp_path_factory):
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     params = [Parameter('scenario', value=SCENARIO)]
-    analysis = AnalysisNode(context=ctx, parameter_overrides=params)
+    root = tmp_path_factory.mktemp('output_root')
+    analysis = AnalysisNode(context=ctx, parameter_overrides=params + [
+        Parameter('output_root', value=str(root))])
     planner = PlannerNode(context=ctx, parameter_overrides=params)
     client = rclpy.create_node('ffsm_test_client', context=ctx)
     executor = MultiThreadedExecutor(num_threads=4, context=ctx)
@@ -42,7 +44,7 @@ def ros():
         executor.add_node(n)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
-    yield {'ctx': ctx, 'client': client, 'planner': planner}
+    yield {'ctx': ctx, 'client': client, 'planner': planner, 'output_root': root}
     executor.shutdown()
     for n in (analysis, planner, client):
         n.destroy_node()
@@ -362,7 +364,7 @@ def test_unreachable_initial_pose_for_optimization(ros):
     assert res.error_code == res.INVALID_REQUEST and 'task.ee_pose_ini' in res.error_msg
 
 
-def test_capacity_sweep_action(ros, tmp_path):
+def test_capacity_sweep_action(ros):
     from rclpy.action import ActionClient
 
     from ffsm_msgs.action import AnalyzeCapacity
@@ -370,7 +372,7 @@ def test_capacity_sweep_action(ros, tmp_path):
     client = ActionClient(ros['client'], AnalyzeCapacity, '/ffsm/analyze_capacity')
     assert client.wait_for_server(timeout_sec=10.0)
     goal = AnalyzeCapacity.Goal(configurations=3, seed=2, lambda_grid_points=6,
-                                output_dir=str(tmp_path))
+                                output_dir='sweeps/first')
     goal.task.control_period = Duration(sec=1)
     feedback = []
     fut = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
@@ -389,8 +391,10 @@ def test_capacity_sweep_action(ros, tmp_path):
     for lam in [x for x in res.lambda_max if x > 0.0]:   # competent ones lie in the union
         assert any(lo - 1e-12 <= lam <= hi + 1e-12
                    for lo, hi in zip(res.interval_lower, res.interval_upper, strict=True))
-    assert (tmp_path / 'sweep.json').stat().st_size > 100
-    assert any(p.suffix == '.png' for p in tmp_path.iterdir())
+    out = ros['output_root'] / 'sweeps' / 'first'
+    assert res.output_dir == str(out.resolve())
+    assert (out / 'sweep.json').stat().st_size > 100
+    assert any(p.suffix == '.png' for p in out.iterdir())
 
 
 def test_planner_playback_publishes_joint_states(ros):

@@ -5,6 +5,7 @@ Curves use the scenario's own 0.1 s control period (a full run is ~25 ms); the s
 """
 
 import dataclasses
+import itertools
 import json
 
 import numpy as np
@@ -200,8 +201,14 @@ def test_sweep_serial_equals_process_pool(sweep_serial):
 
 
 def test_sweep_cancel_ik_failures_and_validation():
+    # cancel() is polled before every configuration: the third poll stops the sweep after two.
+    polls = itertools.chain([False, False], itertools.repeat(True))
+    r = configuration_sweep(SCEN, 5, 2, [0.0, 0.5], task_overrides=FAST, chunk_size=3,
+                            cancel=lambda: next(polls))
+    assert r.canceled and r.done == 0 and r.configurations == []   # the 3-chunk is discarded
+    polls = itertools.chain([False, False], itertools.repeat(True))
     r = configuration_sweep(SCEN, 5, 2, [0.0, 0.5], task_overrides=FAST, chunk_size=2,
-                            cancel=lambda: True)
+                            cancel=lambda: next(polls))
     assert r.canceled and r.done == 2 and len(r.configurations) == 2
     far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST}
     f = configuration_sweep(SCEN, 3, 1, [0.0, 0.5], task_overrides=far)

@@ -7,6 +7,11 @@ MLCC result, including the optimized configuration's, is published on ``/ffsm/ml
 (reliable, transient local: late subscribers get the last one); the planner republishes its
 motion.
 
+Trust model: requests are untrusted (any machine on the ROS graph may call); node parameters are
+operator configuration.  Every request field is validated and bounded by :class:`RequestBounds`
+(node parameters ``max_*`` / ``min_*``); a request cannot name a Dask scheduler
+(``dask_scheduler_address`` is a parameter) or write outside ``output_root``.
+
 Threading: the heavy services share one mutually exclusive callback group (calls are queued and
 served in turn) with their own copy of the model; IK runs in a second group with a second copy,
 so the node answers IK requests while an MLCC is being computed (MultiThreadedExecutor).  One
@@ -16,6 +21,8 @@ goal or blocking call while one runs is rejected (BUSY), MLCC calls are still se
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
 import threading
 import time
 import traceback
@@ -37,10 +44,12 @@ from ffsm_msgs.srv import (
     SolveInitialConfiguration,
 )
 
+from ..bounds import RequestBounds
 from ..config import load_scenario
 from ..ik import solve_initial_configuration
 from ..initial_configuration import optimize_initial_configuration
 from ..mlcc import check_feasibility, evaluate_mlcc
+from ..outputs import default_output_root, resolve_output_dir
 from ..parallel import make_executor
 from ..study import configuration_sweep, lambda_grid, write_sweep_outputs
 from ..tracking import TrajectoryTracker
@@ -49,6 +58,14 @@ from . import spin
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def declare_bounds(node: Node) -> RequestBounds:
+    """Declare the operator's request bounds (one parameter per field) and read them."""
+    for f in dataclasses.fields(RequestBounds):
+        node.declare_parameter(f.name, f.default)
+    return RequestBounds.from_mapping(
+        {f.name: node.get_parameter(f.name).value for f in dataclasses.fields(RequestBounds)})
 
 
 def error_kind(exc: BaseException) -> int:
@@ -69,6 +86,12 @@ class AnalysisNode(Node):
         self.declare_parameter('scenario', 'paper')
         self.declare_parameter('robot_description', '')
         self.declare_parameter('publish_motion_in_result', True)
+        self.declare_parameter('dask_scheduler_address', '')
+        self.declare_parameter('output_root', '')
+        self.bounds = declare_bounds(self)
+        self.output_root = Path(self.get_parameter('output_root').value or default_output_root())
+        self.dask_address = str(self.get_parameter('dask_scheduler_address').value)
+        self._stopping = threading.Event()
         name = self.get_parameter('scenario').value
         urdf = self.get_parameter('robot_description').value
         self.compute_scenario = load_scenario(name, urdf)
@@ -97,15 +120,24 @@ class AnalysisNode(Node):
             callback_group=self.opt_group)
         self.get_logger().info(
             f"scenario '{self.scenario_name}' ({self.compute_scenario.model_file}), "
-            f'{self.compute_scenario.system.n} joints')
+            f'{self.compute_scenario.system.n} joints; output_root {self.output_root}; '
+            f'dask {self.dask_address or "off"}')
+
+    def request_stop(self) -> None:
+        """Shutdown: running optimizations and sweeps stop within one evaluation."""
+        self._stopping.set()
+
+    def _canceled(self, goal_handle: Any = None) -> bool:
+        return self._stopping.is_set() or bool(
+            goal_handle is not None and goal_handle.is_cancel_requested)
 
     # --- services ----------------------------------------------------------------------------
     def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
         """Task, payload and tracker of a request (node defaults for empty fields)."""
         sc = self.compute_scenario
-        task = cv.task_from_msg(request.task, sc)
-        payload = cv.payload_from_msgs(request.payload, sc)
         limits = cv.limits_from_msgs(request.limits, sc)
+        task = cv.task_from_msg(request.task, sc, self.bounds, limits)
+        payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
         return task, payload, TrajectoryTracker(sc.system, task, limits)
 
     def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
@@ -114,7 +146,7 @@ class AnalysisNode(Node):
         t0 = time.perf_counter()
         try:
             task, payload, tracker = self._problem(request)
-            search = cv.search_from_msgs(request.search, sc)
+            search = cv.search_from_msgs(request.search, sc, self.bounds)
             res = evaluate_mlcc(tracker, payload, search)
             publish_motion = bool(self.get_parameter('publish_motion_in_result').value)
             msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
@@ -170,13 +202,17 @@ class AnalysisNode(Node):
             base = cv.pose_to_se3(bp, 'base_pose') if bp else sc.base_pose_ini
             ep = cv._optional(request.ee_pose, 'ee_pose')
             target = cv.pose_to_se3(ep, 'ee_pose') if ep else sc.ee_pose_ini
-            seed = (cv._finite_list(request.q_seed, 'q_seed', sc.system.n)
+            seed = (cv.check_joint_values(cv._finite_list(request.q_seed, 'q_seed', sc.system.n),
+                                          sc.system.q_min, sc.system.q_max, 'q_seed',
+                                          sc.system.joint_names)
                     if len(request.q_seed)
                     else sc.configuration(sc.task_defaults.get('default_configuration', 'A')))
             tol = request.tolerance or float(sc.ik.get('tolerance', 1e-3))
             if not (np.isfinite(tol) and tol > 0):
                 raise cv.RequestError('tolerance: must be > 0')
+            self.bounds.floor(tol, 'tolerance', 'min_ik_tolerance')
             iters = int(request.max_iterations or sc.ik.get('max_iterations', 100))
+            self.bounds.count(iters, 'max_iterations', 'max_ik_iterations')
             res = solve_initial_configuration(sc.system, target, seed, base, tol, iters)
             response.success = bool(res.success)
             response.q_ini = res.q.tolist() if res.success else []
@@ -201,7 +237,7 @@ class AnalysisNode(Node):
     def _optimize_service(self, request: OptimizeInitialConfiguration.Request,
                           response: OptimizeInitialConfiguration.Response
                           ) -> OptimizeInitialConfiguration.Response:
-        response.result = self._optimize(request, None, lambda: False)
+        response.result = self._optimize(request, None, self._canceled)
         return response
 
     def _optimize_execute(self, goal_handle: Any) -> OptimizeAction.Result:
@@ -215,7 +251,7 @@ class AnalysisNode(Node):
             goal_handle.publish_feedback(fb)
 
         result = self._optimize(goal_handle.request, feedback,
-                                lambda: goal_handle.is_cancel_requested)
+                                lambda: self._canceled(goal_handle))
         if result.canceled and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif result.error_code == InitialConfigurationResult.NONE:
@@ -237,8 +273,9 @@ class AnalysisNode(Node):
                 raise cv.RequestError('robot_description: the optimization workers load the '
                                       'scenario model file; a robot_description override is '
                                       'not supported for it')
-            overrides = cv.job_overrides(request, sc)
-            settings, bounds, workers, address = cv.pso_from_msgs(request.pso, sc)
+            overrides = cv.job_overrides(request, sc, self.bounds)
+            settings, bounds, workers = cv.pso_from_msgs(request.pso, sc, self.bounds)
+            workers = workers or self.bounds.max_workers
             minimize = settings.pop('minimize', False)
             scenario = self.get_parameter('scenario').value
             total = int(settings.get('generations', sc.pso.get('generations', 100)))
@@ -248,16 +285,26 @@ class AnalysisNode(Node):
                     feedback(generation, total, best, evaluations)
                 return bool(canceled())
 
-            with make_executor(workers, address, scenario=scenario) as executor:
+            executor = make_executor(workers, self.dask_address, scenario=scenario)
+            try:
                 res = optimize_initial_configuration(
                     scenario, settings, executor, progress, minimize=minimize, bounds=bounds,
-                    task_overrides=overrides)
+                    task_overrides=overrides, cancel=canceled)
+            finally:
+                executor.close(terminate=self._stopping.is_set())
             out = InitialConfigurationResult(
                 q_r_best=np.asarray(res.q_r_best).tolist(), canceled=bool(res.canceled),
                 best_value_history=[float(v) if np.isfinite(v) else 0.0 for v in res.history],
                 generations_done=int(res.generations_done), evaluations=int(res.evaluations),
                 wall_time=cv.sec_to_duration(res.wall_time))
+            if res.canceled:
+                out.error_code = InitialConfigurationResult.CANCELED
+                out.error_msg = ('canceled; the fields hold the best so far'
+                                 if res.generations_done else
+                                 'canceled before the first generation was evaluated')
             if res.q_ini_best is None or res.mlcc is None:
+                if res.canceled:
+                    return out
                 out.error_code = InitialConfigurationResult.IK_FAILED
                 out.error_msg = ('task.ee_pose_ini: no particle reached x_e_ini by inverse '
                                  f'kinematics ({res.ik_failures} failures)')
@@ -296,11 +343,14 @@ class AnalysisNode(Node):
             sc = self.compute_scenario
             if self.get_parameter('robot_description').value:
                 raise cv.RequestError('robot_description: sweeps load the scenario model file')
-            overrides = cv.job_overrides(goal, sc)
-            n = int(goal.configurations) or 20
-            points = int(goal.lambda_grid_points) or 51
+            overrides = cv.job_overrides(goal, sc, self.bounds)
+            n = self.bounds.count(int(goal.configurations) or 20, 'configurations',
+                                  'max_configurations')
+            points = self.bounds.count(int(goal.lambda_grid_points) or 51, 'lambda_grid_points',
+                                       'max_lambda_grid_points')
             if points < 2:
                 raise cv.RequestError('lambda_grid_points: need at least 2 points')
+            out_dir = resolve_output_dir(self.output_root, str(goal.output_dir), 'output_dir')
 
             def progress(done: int, total: int, _elapsed: float) -> None:
                 goal_handle.publish_feedback(AnalyzeCapacity.Feedback(
@@ -308,18 +358,21 @@ class AnalysisNode(Node):
                     elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
 
             scenario = self.get_parameter('scenario').value
-            with make_executor(0, '', scenario=scenario) as executor:
+            executor = make_executor(self.bounds.max_workers, self.dask_address,
+                                     scenario=scenario)
+            try:
                 r = configuration_sweep(scenario, n, int(goal.seed), lambda_grid(points),
                                         executor, progress,
-                                        lambda: goal_handle.is_cancel_requested,
+                                        lambda: self._canceled(goal_handle),
                                         task_overrides=overrides)
+            finally:
+                executor.close(terminate=self._stopping.is_set())
             result.lambda_max = [float(c['lambda_max']) for c in r.configurations]
             result.interval_lower = [float(lo) for lo, _ in r.attainable]
             result.interval_upper = [float(hi) for _, hi in r.attainable]
             result.configurations_done = len(r.configurations) + r.ik_failures
-            if goal.output_dir:
-                write_sweep_outputs(r, goal.output_dir)
-                result.output_dir = str(goal.output_dir)
+            write_sweep_outputs(r, out_dir)
+            result.output_dir = str(out_dir)
             if r.canceled:
                 result.error_code = AnalyzeCapacity.Result.CANCELED
                 result.error_msg = 'canceled'

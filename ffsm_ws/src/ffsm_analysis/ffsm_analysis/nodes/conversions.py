@@ -29,6 +29,7 @@ from ffsm_msgs.msg import (
     TaskDefinition,
 )
 
+from ..bounds import RequestBounds
 from ..config import Scenario
 from ..constraints import ConstraintKind, ConstraintLimits
 from ..ik import solve_initial_configuration
@@ -40,6 +41,15 @@ from ..tracking import AXIS_NAMES, TrackingMode, TrackingResult, TrackingTask
 
 class RequestError(ValueError):
     """A request field is invalid; the message names it."""
+
+
+UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_workers=2**16,
+                          max_configurations=2**32, max_lambda_grid_points=2**32,
+                          max_ik_iterations=2**32, min_ik_tolerance=1e-300,
+                          min_search_step=1e-300, max_search_refinements=60,
+                          max_search_evaluations=2**62, max_task_samples=2**62,
+                          max_polynomial_degree=2**16)
+MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
 
 
 class IkFailed(RuntimeError):
@@ -101,9 +111,7 @@ def _optional(seq: Any, field: str) -> Any:
 def _check_reach(scenario: Scenario, target: pin.SE3, base: pin.SE3, field: str) -> None:
     """Reject a pose farther from joint 1 than the sum of the arm's link offsets."""
     model = scenario.system.model
-    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
-                for j in range(3, model.njoints))
-    reach += float(np.linalg.norm(model.frames[scenario.system.ee_id].placement.translation))
+    reach = arm_reach(scenario)
     shoulder = base.act(model.jointPlacements[2].translation)
     dist = float(np.linalg.norm(target.translation - shoulder))
     if dist > reach * 1.001:
@@ -126,7 +134,10 @@ def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.
         return scenario.configuration(scenario.task_defaults.get('default_configuration', 'A'))
     target = pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini else scenario.ee_pose_ini
     _check_reach(scenario, target, base, 'task.ee_pose_ini')
-    seed = (_finite_list(msg.q_seed, 'task.q_seed', n) if len(msg.q_seed)
+    sysm = scenario.system
+    seed = (check_joint_values(_finite_list(msg.q_seed, 'task.q_seed', n), sysm.q_min,
+                               sysm.q_max, 'task.q_seed', sysm.joint_names)
+            if len(msg.q_seed)
             else scenario.configuration(scenario.task_defaults.get('default_configuration', 'A')))
     res = solve_initial_configuration(
         scenario.system, target, seed, base=base,
@@ -138,7 +149,8 @@ def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.
     return res.q
 
 
-def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, Any]:
+def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
+                         bounds: RequestBounds | None = None) -> dict[str, Any]:
     """TrackingTask keyword fields other than q_ini, defaults filled in from the scenario."""
     names = list(msg.joint_names)
     if names and names != scenario.system.joint_names:
@@ -157,6 +169,7 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, A
             raise RequestError(f'task.{name}: must not be negative')
         t = duration_to_sec(dur)
         times[name] = t if t > 0.0 else float(d[name])
+    (bounds or UNBOUNDED).samples(times['total_time'], times['control_period'])
     mode = int(msg.tracking_mode) or int(d.get('tracking_mode', 1))
     if mode not in (1, 2, 3):
         raise RequestError(f'task.tracking_mode: unknown mode {mode} (expected 0..3)')
@@ -178,16 +191,28 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario) -> dict[str, A
                 base_attitude_final=base_final, tracked=tracked, momentum=momentum)
 
 
-def task_from_msg(msg: TaskDefinition, scenario: Scenario) -> TrackingTask:
-    """TrackingTask from a TaskDefinition, defaults filled in from the scenario."""
-    fields = task_fields_from_msg(msg, scenario)
+def task_from_msg(msg: TaskDefinition, scenario: Scenario,
+                  bounds: RequestBounds | None = None,
+                  limits: ConstraintLimits | None = None) -> TrackingTask:
+    """TrackingTask from a TaskDefinition, defaults filled in from the scenario.
+
+    An explicit or named q_ini must lie inside the joint-angle limits in force (``limits``,
+    default the scenario's): a task that starts outside them is a bad request, not an
+    incompetent configuration.
+    """
+    fields = task_fields_from_msg(msg, scenario, bounds)
     q_ini = resolve_q_ini(msg, scenario, fields['base_pose_ini'])
+    lim = limits or scenario.limits
+    if len(msg.q_ini) or msg.named_configuration:
+        name = 'task.q_ini' if len(msg.q_ini) else 'task.named_configuration'
+        check_joint_values(q_ini, lim.q_min, lim.q_max, name, scenario.system.joint_names)
     return scenario.task(q_ini=q_ini, **fields)
 
 
-def optimization_overrides(msg: TaskDefinition, scenario: Scenario) -> dict[str, Any]:
+def optimization_overrides(msg: TaskDefinition, scenario: Scenario,
+                           bounds: RequestBounds | None = None) -> dict[str, Any]:
     """``task_overrides`` of the initial-configuration optimization: task fields + x_e_ini."""
-    fields = task_fields_from_msg(msg, scenario)
+    fields = task_fields_from_msg(msg, scenario, bounds)
     if len(msg.q_ini) or msg.named_configuration:
         raise RequestError('task.q_ini: the optimization searches q_ini itself; leave '
                            'task.q_ini and task.named_configuration empty')
@@ -198,47 +223,91 @@ def optimization_overrides(msg: TaskDefinition, scenario: Scenario) -> dict[str,
     return fields
 
 
-def job_overrides(request: Any, scenario: Scenario) -> dict[str, Any]:
+def job_overrides(request: Any, scenario: Scenario,
+                  bounds: RequestBounds | None = None) -> dict[str, Any]:
     """Worker ``task_overrides`` of optimizations and sweeps: task, x_e_ini, payload, limits."""
-    out = optimization_overrides(request.task, scenario)
-    out['payload'] = payload_from_msgs(request.payload, scenario)
+    out = optimization_overrides(request.task, scenario, bounds)
+    out['payload'] = payload_from_msgs(request.payload, scenario, bounds)
     out['limits'] = limits_from_msgs(request.limits, scenario)
-    out['search'] = search_from_msgs(request.search, scenario)
+    out['search'] = search_from_msgs(request.search, scenario, bounds)
     return out
 
 
-def pso_from_msgs(seq: Any, scenario: Scenario) -> tuple[dict[str, Any], Any, int, str]:
-    """PSO settings mapping, bounds (or None), workers and scheduler address from PsoSettings."""
+def check_joint_values(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, field: str,
+                       joint_names: list[str]) -> np.ndarray:
+    """Joint values must be finite and inside [q_min, q_max]; the error names the joint."""
+    for i, v in enumerate(q):
+        if not (math.isfinite(v) and q_min[i] <= v <= q_max[i]):
+            raise RequestError(f'{field}: joint {joint_names[i]!r} = {v:.6g} rad is outside '
+                               f'its limits [{q_min[i]:.6g}, {q_max[i]:.6g}] rad')
+    return q
+
+
+def pso_from_msgs(seq: Any, scenario: Scenario,
+                  bounds: RequestBounds | None = None) -> tuple[dict[str, Any], Any, int]:
+    """PSO settings mapping, search bounds (or None) and workers from PsoSettings.
+
+    Sizes are checked against ``bounds`` (the node's operator-set bounds); a request may not
+    name a Dask scheduler.
+    """
+    b = bounds or UNBOUNDED
     spec = _optional(seq, 'pso')
     if spec is None:
-        return {}, None, 0, ''
+        for name in ('particles', 'generations'):
+            b.count(int(scenario.pso.get(name, 100)), f'pso.{name} (node default)',
+                    f'max_{name}')
+        return {}, None, 0
+    if spec.scheduler_address:
+        raise RequestError('pso.scheduler_address: a request may not name a Dask scheduler; '
+                           'the operator sets the node parameter dask_scheduler_address')
     settings: dict[str, Any] = {'minimize': bool(spec.minimize)}
     for name in ('particles', 'generations', 'seed'):
         if getattr(spec, name):
             settings[name] = int(getattr(spec, name))
+    for name in ('particles', 'generations'):
+        value = settings.get(name, int(scenario.pso.get(name, 100)))
+        b.count(value, f'pso.{name}' + ('' if name in settings else ' (node default)'),
+                f'max_{name}')
+    b.count(int(spec.workers), 'pso.workers', 'max_workers')
     for name in ('c1', 'c2', 'inertia_weight', 'velocity_clamp'):
         v = float(getattr(spec, name))
         if not math.isfinite(v):
             raise RequestError(f'pso.{name}: must be finite')
         if v:
             settings[name] = v
-    bounds = None
     if len(spec.q_r_min) or len(spec.q_r_max):
         n = scenario.system.n
         lo = _finite_list(spec.q_r_min, 'pso.q_r_min', n)
         hi = _finite_list(spec.q_r_max, 'pso.q_r_max', n)
         if np.any(lo >= hi):
             raise RequestError('pso.q_r_min: must be < pso.q_r_max for every joint')
-        bounds = (lo, hi)
-    return settings, bounds, int(spec.workers), str(spec.scheduler_address)
+        sysm = scenario.system
+        check_joint_values(lo, sysm.q_min, sysm.q_max, 'pso.q_r_min', sysm.joint_names)
+        check_joint_values(hi, sysm.q_min, sysm.q_max, 'pso.q_r_max', sysm.joint_names)
+        q_bounds = (lo, hi)
+    else:
+        q_bounds = None
+    return settings, q_bounds, int(spec.workers)
 
 
-def payload_from_msgs(seq: Any, scenario: Scenario) -> Payload:
-    """Payload from an optional PayloadSpec (empty => scenario payload; zero fields => default)."""
+def payload_from_msgs(seq: Any, scenario: Scenario,
+                      bounds: RequestBounds | None = None) -> Payload:
+    """Payload from an optional PayloadSpec (empty => scenario payload; zero fields => default).
+
+    Beyond the rigid-body checks of :class:`Payload`, magnitudes must be plausible: mass at
+    most ``MAX_PAYLOAD_MASS``, CoM within a few arm lengths of the last link, principal moments
+    at most ``m (2 L)^2`` with ``L`` that distance bound (a body larger than that would not fit
+    in the workspace).
+    """
     spec = _optional(seq, 'payload')
     dft = scenario.payload
     if spec is None:
         return dft
+    for k, c in zip('xyz', (spec.coeff_x, spec.coeff_y, spec.coeff_z), strict=True):
+        if len(c) > (bounds or UNBOUNDED).max_polynomial_degree + 1:
+            raise RequestError(f'payload.coeff_{k}: {len(c)} coefficients exceed the bound '
+                               f'{(bounds or UNBOUNDED).max_polynomial_degree + 1} (node '
+                               'parameter max_polynomial_degree)')
     pi = [spec.principal_inertia.x, spec.principal_inertia.y, spec.principal_inertia.z]
     com = [spec.com.x, spec.com.y, spec.com.z]
     q = spec.orientation
@@ -251,13 +320,40 @@ def payload_from_msgs(seq: Any, scenario: Scenario) -> Payload:
     mass = float(spec.nominal_mass)
     if mass < 0.0 or not math.isfinite(mass):
         raise RequestError(f'payload.nominal_mass: must be finite and > 0 kg, got {mass}')
+    if mass > MAX_PAYLOAD_MASS:
+        raise RequestError(f'payload.nominal_mass: {mass:.6g} kg exceeds the plausible bound '
+                           f'{MAX_PAYLOAD_MASS:.0e} kg')
     try:
-        return Payload(mass=mass if mass > 0.0 else dft.mass,
-                       principal_inertia=(pi if any(pi) else dft.principal_inertia),
-                       com=com if any(com) else dft.com, rotation=rot,
-                       coefficients=tuple(coeffs))
+        out = Payload(mass=mass if mass > 0.0 else dft.mass,
+                      principal_inertia=(pi if any(pi) else dft.principal_inertia),
+                      com=com if any(com) else dft.com, rotation=rot,
+                      coefficients=tuple(coeffs))
     except ValueError as exc:
         raise RequestError(str(exc)) from exc
+    size = payload_size_bound(scenario)
+    dist = float(np.linalg.norm(out.com))
+    if dist > size:
+        raise RequestError(f'payload.com: {dist:.6g} m from the last link exceeds the bound '
+                           f'{size:.3g} m (twice the arm reach, at least 10 m)')
+    i_max = out.mass * (2.0 * size) ** 2
+    if np.any(out.principal_inertia > i_max):
+        raise RequestError(f'payload.principal_inertia: {out.principal_inertia.tolist()} kg m^2 '
+                           f'exceeds m (2 L)^2 = {i_max:.3g} kg m^2 for L = {size:.3g} m')
+    return out
+
+
+def arm_reach(scenario: Scenario) -> float:
+    """Upper bound of the distance from joint 1 to the end effector (sum of link offsets)."""
+    model = scenario.system.model
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
+                for j in range(3, model.njoints))
+    return reach + float(np.linalg.norm(model.frames[scenario.system.ee_id].placement
+                                        .translation))
+
+
+def payload_size_bound(scenario: Scenario) -> float:
+    """Largest plausible payload dimension / CoM offset (m): 2 x reach, at least 10 m."""
+    return max(10.0, 2.0 * arm_reach(scenario))
 
 
 def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
@@ -282,21 +378,25 @@ def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
         raise RequestError(str(exc)) from exc
 
 
-def search_from_msgs(seq: Any, scenario: Scenario) -> SearchSettings:
-    """Search settings (zero fields => scenario default)."""
+def search_from_msgs(seq: Any, scenario: Scenario,
+                     bounds: RequestBounds | None = None) -> SearchSettings:
+    """Search settings (zero fields => scenario default), bounded in effort by ``bounds``."""
     spec = _optional(seq, 'search')
     dft = scenario.search
     if spec is None:
+        (bounds or UNBOUNDED).search(dft.initial_step, dft.max_refinements, dft.lambda_upper)
         return dft
     for name in ('initial_step', 'lambda_upper'):
         if not math.isfinite(getattr(spec, name)):
             raise RequestError(f'search.{name}: must be finite')
     try:
-        return SearchSettings(spec.initial_step or dft.initial_step,
-                              int(spec.max_refinements or dft.max_refinements),
-                              spec.lambda_upper or dft.lambda_upper).validated()
+        out = SearchSettings(spec.initial_step or dft.initial_step,
+                             int(spec.max_refinements or dft.max_refinements),
+                             spec.lambda_upper or dft.lambda_upper).validated()
     except ValueError as exc:
         raise RequestError(str(exc)) from exc
+    (bounds or UNBOUNDED).search(out.initial_step, out.max_refinements, out.lambda_upper)
+    return out
 
 
 # --- results -----------------------------------------------------------------------------------
@@ -311,22 +411,27 @@ def binding_to_msg(binding: tuple, joint_names: list[str]) -> BindingConstraint:
     else:
         name = joint_names[index]
     return BindingConstraint(kind=int(kind), kind_name=kind.name.lower(), index=int(index),
-                             name=name, time=float(time), value=_f(value), limit=_f(limit))
+                             name=name, time=_f(time), value=_f(value), limit=_f(limit))
 
 
 def _f(x: float) -> float:
+    """A finite float for a message (no NaN/inf ever leaves the node: non-finite -> 0)."""
     return float(x) if math.isfinite(x) else 0.0
+
+
+def _fl(xs: Any) -> list[float]:
+    return [_f(float(x)) for x in np.ravel(xs)]
 
 
 def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
     """Smallest margins per constraint family and per-joint peaks."""
     m = res.margins()
     return ConstraintMargins(
-        joint_angle=float(m['joint_angle'].min()), joint_rate=float(m['joint_rate'].min()),
-        joint_torque=float(m['joint_torque'].min()),
-        base_attitude=float(m['base_attitude'].min()),
-        per_joint_torque_peak=np.abs(res.tau).max(0).tolist(),
-        per_joint_rate_peak=np.abs(res.qdot).max(0).tolist())
+        joint_angle=_f(m['joint_angle'].min()), joint_rate=_f(m['joint_rate'].min()),
+        joint_torque=_f(m['joint_torque'].min()),
+        base_attitude=_f(m['base_attitude'].min()),
+        per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
+        per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
 
 
 def motion_to_msg(res: TrackingResult, joint_names: list[str], frame_id: str = 'inertial',
@@ -343,23 +448,22 @@ def motion_to_msg(res: TrackingResult, joint_names: list[str], frame_id: str = '
     for i in idx:
         stamp = sec_to_duration(float(res.times[i]))
         jt.points.append(JointTrajectoryPoint(
-            positions=res.q[i].tolist(), velocities=res.qdot[i].tolist(),
-            accelerations=res.qddot[i].tolist(), effort=res.tau[i].tolist(),
-            time_from_start=stamp))
+            positions=_fl(res.q[i]), velocities=_fl(res.qdot[i]),
+            accelerations=_fl(res.qddot[i]), effort=_fl(res.tau[i]), time_from_start=stamp))
         b = res.base[i]
         tf = Transform()
-        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in b[:3])
-        tf.rotation = Quaternion(x=float(b[3]), y=float(b[4]), z=float(b[5]), w=float(b[6]))
+        tf.translation.x, tf.translation.y, tf.translation.z = _fl(b[:3])
+        tf.rotation = Quaternion(x=_f(b[3]), y=_f(b[4]), z=_f(b[5]), w=_f(b[6]))
         tw = Twist()
-        tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in vb[i, :3])
-        tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in vb[i, 3:])
+        tw.linear.x, tw.linear.y, tw.linear.z = _fl(vb[i, :3])
+        tw.angular.x, tw.angular.y, tw.angular.z = _fl(vb[i, 3:])
         bt.points.append(MultiDOFJointTrajectoryPoint(transforms=[tf], velocities=[tw],
                                                       time_from_start=stamp))
-    err = np.nan_to_num(res.ee_error[idx], nan=0.0)
+    err = res.ee_error[idx]
     return MotionPlan(joint_trajectory=jt, base_trajectory=bt,
-                      ee_position_error=err[:, 0].tolist(),
-                      ee_orientation_error=err[:, 1].tolist(),
-                      base_attitude_euler=res.base_euler[idx].ravel().tolist())
+                      ee_position_error=_fl(err[:, 0]), ee_orientation_error=_fl(err[:, 1]),
+                      base_attitude_euler=_fl(res.base_euler[idx]),
+                      complete=bool(res.complete), feasible=bool(res.feasible))
 
 
 def inertia_to_msg(mass: float, com: np.ndarray, inertia: np.ndarray) -> Inertia:
@@ -375,8 +479,8 @@ def mlcc_to_msg(res: CoreMlcc, task: TrackingTask, payload: Payload, joint_names
                 include_motion: bool) -> MlccResult:
     """Core MLCC result -> MlccResult message."""
     out = MlccResult(error_code=MlccResult.NONE, competent=bool(res.competent),
-                     lambda_max=float(res.lambda_max), payload_mass=float(res.payload_mass),
-                     tau_max=float(res.tau_max), phi_b_max=float(res.phi_b_max),
+                     lambda_max=_f(res.lambda_max), payload_mass=_f(res.payload_mass),
+                     tau_max=_f(res.tau_max), phi_b_max=_f(res.phi_b_max),
                      q_ini=np.asarray(task.q_ini, float).tolist(),
                      evaluations=int(res.evaluations),
                      compute_time=sec_to_duration(res.compute_time))
@@ -392,8 +496,8 @@ def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
                        joint_names: list[str], include_motion: bool) -> FeasibilityResult:
     """Feasibility run -> FeasibilityResult message."""
     out = FeasibilityResult(error_code=FeasibilityResult.NONE, feasible=bool(res.feasible),
-                            payload_lambda=float(lam), payload_mass=float(payload.mass_of(lam)),
-                            tau_max=res.tau_max, phi_b_max=res.phi_b_max)
+                            payload_lambda=_f(lam), payload_mass=_f(payload.mass_of(lam)),
+                            tau_max=_f(res.tau_max), phi_b_max=_f(res.phi_b_max))
     v = res.violation
     out.first_violation = (binding_to_msg((v.kind, v.index, v.time, v.value, v.limit),
                                           joint_names) if v else BindingConstraint())

@@ -30,7 +30,7 @@ from ..mlcc import check_feasibility
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
 from . import spin
-from .analysis_node import LATCHED, error_kind
+from .analysis_node import LATCHED, declare_bounds, error_kind
 
 
 class PlannerNode(Node):
@@ -46,6 +46,7 @@ class PlannerNode(Node):
         self.scenario = load_scenario(self.get_parameter('scenario').value,
                                       self.get_parameter('robot_description').value)
         self.frame_id = str(self.get_parameter('frame_id').value)
+        self.bounds = declare_bounds(self)
         group = MutuallyExclusiveCallbackGroup()
         self.joint_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
         self.base_pub = self.create_publisher(MultiDOFJointTrajectory, 'base_trajectory',
@@ -65,8 +66,8 @@ class PlannerNode(Node):
               response: PlanMotion.Response) -> PlanMotion.Response:
         sc = self.scenario
         try:
-            task = cv.task_from_msg(request.task, sc)
-            payload = cv.payload_from_msgs(request.payload, sc)
+            task = cv.task_from_msg(request.task, sc, self.bounds)
+            payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
             lam = float(request.payload_lambda)
             if not (0.0 <= lam <= 1.0):
                 raise cv.RequestError(f'payload_lambda: must be in [0, 1], got {lam}')
@@ -83,8 +84,13 @@ class PlannerNode(Node):
         return response
 
     def _on_result(self, msg: MlccResult) -> None:
+        # Only whole motions go onto the latched trajectories; a prefix that ends at the first
+        # violation is not a plan anyone should execute (it stays in the MlccResult, flagged).
         if msg.error_code == MlccResult.NONE and msg.motion.joint_trajectory.points:
-            self.publish_motion(msg.motion)
+            if msg.motion.complete:
+                self.publish_motion(msg.motion)
+            else:
+                self.get_logger().warning('mlcc_result: motion incomplete, not republished')
 
     def publish_motion(self, motion: MotionPlan) -> None:
         """Publish the latched trajectories and (re)start the playback."""

@@ -1,0 +1,95 @@
+"""An in-process ROS graph (analysis + planner + a client node) and call helpers for tests."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+import threading
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from ffsm_analysis.nodes.analysis_node import LATCHED, AnalysisNode
+from ffsm_analysis.nodes.planner_node import PlannerNode
+
+
+@contextmanager
+def ros_graph(scenario: str, output_root: Any, namespace: str = 'ffsm',
+              **analysis_params: Any):
+    """Analysis and planner nodes on their own context; yields a dict of handles."""
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    params = [Parameter('scenario', value=scenario)]
+    extra = [Parameter(k, value=v) for k, v in analysis_params.items()]
+    analysis = AnalysisNode(context=ctx, namespace=namespace, parameter_overrides=params + [
+        Parameter('output_root', value=str(output_root))] + extra)
+    planner = PlannerNode(context=ctx, namespace=namespace, parameter_overrides=params)
+    client = rclpy.create_node('ffsm_test_client', context=ctx)
+    executor = MultiThreadedExecutor(num_threads=4, context=ctx)
+    for n in (analysis, planner, client):
+        executor.add_node(n)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield {'ctx': ctx, 'client': client, 'planner': planner, 'analysis': analysis,
+               'output_root': output_root, 'ns': '/' + namespace}
+    finally:
+        executor.shutdown()
+        for n in (analysis, planner, client):
+            n.destroy_node()
+        rclpy.shutdown(context=ctx)
+        thread.join(timeout=5)
+
+
+def wait_future(future: Any, timeout: float, what: str) -> Any:
+    """Poll an rclpy future until done (the executor thread completes it)."""
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        assert time.monotonic() < deadline, f'{what} timed out after {timeout} s'
+        time.sleep(0.005)
+    return future.result()
+
+
+def call(ros: dict, srv_type: Any, name: str, request: Any, timeout: float = 60.0) -> Any:
+    """Call a service and wait for its response."""
+    cli = ros['client'].create_client(srv_type, name)
+    try:
+        assert cli.wait_for_service(timeout_sec=10.0), f'{name} not available'
+        return wait_future(cli.call_async(request), timeout, name)
+    finally:
+        ros['client'].destroy_client(cli)
+
+
+def run_action(ros: dict, action_type: Any, name: str, goal: Any, timeout: float = 120.0,
+               feedback: list | None = None, cancel_after_accept: bool = False) -> Any:
+    """Send a goal, optionally cancel it at once, and return the wrapped result (or None)."""
+    from rclpy.action import ActionClient
+
+    client = ActionClient(ros['client'], action_type, name)
+    try:
+        assert client.wait_for_server(timeout_sec=10.0), f'{name} not available'
+        fb = (lambda m: feedback.append(m.feedback)) if feedback is not None else None
+        handle = wait_future(client.send_goal_async(goal, feedback_callback=fb), timeout, name)
+        if not handle.accepted:
+            return None
+        if cancel_after_accept:
+            handle.cancel_goal_async()
+        return wait_future(handle.get_result_async(), timeout, name)
+    finally:
+        client.destroy()
+
+
+def wait_for(ros: dict, msg_type: Any, topic: str, predicate: Any = lambda m: True,
+             timeout: float = 20.0) -> Any:
+    """The newest message on ``topic`` (latched QoS) that satisfies ``predicate``."""
+    got: list = []
+    sub = ros['client'].create_subscription(
+        msg_type, topic, lambda m: got.append(m) if predicate(m) else None, LATCHED)
+    deadline = time.monotonic() + timeout
+    while not got and time.monotonic() < deadline:
+        time.sleep(0.01)
+    ros['client'].destroy_subscription(sub)
+    assert got, f'no message on {topic}'
+    return got[-1]

@@ -1,0 +1,161 @@
+"""Core safeguards: output paths, request bounds, cancellable executors, workers, models."""
+
+import itertools
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from ffsm_analysis.bounds import BoundError, RequestBounds
+from ffsm_analysis.model import ModelError, build_model_from_urdf
+from ffsm_analysis.outputs import OutputPathError, resolve_output_dir
+from ffsm_analysis.parallel import EvaluationCanceled, ProcessExecutor, SerialExecutor
+from ffsm_analysis.pso import particle_swarm
+
+URDF = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.urdf'
+
+
+def test_output_dir_inside_root(tmp_path):
+    root = tmp_path / 'root'
+    out = resolve_output_dir(root, 'a/b')
+    assert out == (root / 'a' / 'b').resolve() and out.is_dir()
+    fresh = resolve_output_dir(root, '')
+    assert fresh.parent == root.resolve() and fresh.name.startswith('sweep-')
+    (tmp_path / 'elsewhere').mkdir()
+    (root / 'esc').symlink_to(tmp_path / 'elsewhere')
+    (root / 'f').write_text('x')
+    for name, reason in [('/abs', 'relative'), ('..', "'..'"), ('a/../../x', "'..'"),
+                         ('esc', 'outside'), ('esc/deeper', 'outside'), ('f', 'not a folder'),
+                         ('.git', 'segment'), ('a\\b', 'invalid'), ('~root', 'relative'),
+                         ('a/b/c/d/e', 'segments')]:
+        with pytest.raises(OutputPathError, match=reason):
+            resolve_output_dir(root, name)
+    assert list((tmp_path / 'elsewhere').iterdir()) == []
+    with pytest.raises(OutputPathError, match='output root'):
+        resolve_output_dir(root / 'f', 'x')            # the root itself is a file
+
+
+def test_request_bounds():
+    b = RequestBounds()
+    assert b.max_workers >= 1                          # 0 resolves to the core count
+    b.search(0.02, 15, 1.0)
+    with pytest.raises(BoundError, match='search.initial_step'):
+        b.search(1e-6, 15, 1.0)
+    with pytest.raises(BoundError, match='max_search_evaluations'):
+        RequestBounds(max_search_evaluations=50).search(0.02, 15, 1.0)   # 51 + 1 + 30 runs
+    assert b.samples(80.0, 0.1) == 801
+    with pytest.raises(BoundError, match='max_task_samples'):
+        b.samples(80.0, 1e-6)
+    with pytest.raises(BoundError, match='pso.particles'):
+        b.count(10**6, 'pso.particles', 'max_particles')
+    assert RequestBounds.from_mapping({'max_particles': 7, 'other': 1}).max_particles == 7
+    with pytest.raises(BoundError, match='max_particles'):
+        RequestBounds(max_particles=-1)
+    with pytest.raises(BoundError, match='min_search_step'):
+        RequestBounds(min_search_step=0.0)
+
+
+def _slow(path_and_index):
+    folder, i = path_and_index
+    time.sleep(0.3)
+    Path(folder, f'{i}.done').write_text('x')
+    return i
+
+
+def test_process_executor_cancels_within_one_evaluation(tmp_path):
+    polls = itertools.count()
+    with ProcessExecutor(2) as ex:
+        assert ex.map(_slow, [(tmp_path, -1)]) == [-1]
+        with pytest.raises(EvaluationCanceled):
+            ex.map(_slow, [(tmp_path, i) for i in range(20)], lambda: next(polls) > 3)
+    done = len(list(tmp_path.glob('*.done'))) - 1
+    assert 0 < done < 20                 # the running ones finished, the rest never started
+    polls = itertools.count()
+    with pytest.raises(EvaluationCanceled):
+        SerialExecutor().map(abs, [1, 2, 3], lambda: next(polls) >= 2)
+
+
+def test_particle_swarm_stops_inside_a_generation():
+    calls = itertools.count()
+
+    def map_fn(fn, xs):
+        if next(calls) == 2:             # initial swarm + one generation, then canceled
+            raise EvaluationCanceled
+        return [fn(x) for x in xs]
+
+    r = particle_swarm(lambda x: float(np.sum(x ** 2)), [-1, -1], [1, 1],
+                       {'particles': 5, 'generations': 10}, map_fn=map_fn)
+    assert r.canceled and r.generations_done == 2 and r.evaluations == 10
+    r = particle_swarm(lambda x: 0.0, [-1], [1], {'particles': 3, 'generations': 3},
+                       map_fn=lambda fn, xs: (_ for _ in ()).throw(EvaluationCanceled))
+    assert r.canceled and r.generations_done == 0 and r.evaluations == 0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:                                 # a zombie is dead for our purpose
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split()[2] != 'Z'
+    except OSError:
+        return False
+
+
+def test_workers_die_with_a_killed_parent(tmp_path):
+    script = textwrap.dedent(f'''
+        import os, time
+        from ffsm_analysis.parallel import ProcessExecutor
+        ex = ProcessExecutor(2)
+        futures = [ex._pool.submit(time.sleep, 1.0) for _ in range(2)]
+        [f.result() for f in futures]
+        pids = list(ex._pool._processes)
+        busy = [ex._pool.submit(time.sleep, 40.0) for _ in range(2)]   # workers mid-task
+        time.sleep(0.5)
+        open({str(tmp_path / 'pids')!r}, 'w').write(' '.join(map(str, pids)))
+        time.sleep(60)
+    ''')
+    proc = subprocess.Popen([sys.executable, '-c', script])
+    pid_file = tmp_path / 'pids'
+    deadline = time.monotonic() + 60
+    while not pid_file.exists() or not pid_file.read_text():
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.1)
+    pids = [int(p) for p in pid_file.read_text().split()]
+    assert all(_alive(p) for p in pids)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids), 'worker processes outlived their parent'
+
+
+def _urdf_with(old: str, new: str) -> str:
+    text = URDF.read_text()
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+def test_unphysical_urdf_bodies_are_refused():
+    text = URDF.read_text()
+    build_model_from_urdf(text)                          # the shipped model is fine
+    # Negative principal moment on link 2.
+    i = text.index('<link name="link2">')
+    j = text.index('ixx="', i) + len('ixx="')
+    bad = text[:j] + '-' + text[j:]
+    with pytest.raises(ModelError, match='physical|positive'):
+        build_model_from_urdf(bad)
+    # Massless last link: nothing to fuse the payload with, singular at lambda = 0.
+    i = text.index('<link name="link7">')
+    j = text.index('<mass value="', i) + len('<mass value="')
+    k = text.index('"', j)
+    with pytest.raises(ModelError, match='last link'):
+        build_model_from_urdf(text[:j] + '0' + text[k:])
