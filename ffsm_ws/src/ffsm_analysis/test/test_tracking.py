@@ -128,16 +128,25 @@ def test_early_exit_reports_the_same_first_violation(variant):
 
 
 def test_base_attitude_agrees_with_momentum_estimate(variant, paper):
-    # Payload angular momentum absorbed by the base: an estimate independent of the IK.
-    for sc, lams in ((variant, (0.1, 0.3, 0.6)), (paper, (0.02, 0.05))):
-        tr = tracker(sc)
-        for lam in lams:
-            r = tr.simulate(sc.payload, lam, early_exit=False)
-            sim = np.linalg.norm(pin.log3(pin.XYZQUATToSE3(r.base[-1]).rotation))
-            arm_only = np.linalg.norm(pin.log3(pin.XYZQUATToSE3(
-                tr.simulate(None, 0.0, early_exit=False).base[-1]).rotation))
-            est = base_rotation_estimate(tr, sc.payload, lam)
-            assert abs(sim - est) < 0.25 * est + arm_only, (lam, sim, est)
+    # The path-only estimate (zero momentum with the rest's recoil, no IK) against the payload's
+    # part of the simulated base rotation: rotation vector at lambda minus the one at lambda = 0.
+    for sc, lams, tol in ((variant, (0.1, 0.6, 0.9), 0.02), (paper, (0.001, 0.005), 0.04)):
+        for conf in ('A', 'B'):
+            tr = tracker(sc, conf)
+            arm_only = pin.log3(pin.XYZQUATToSE3(
+                tr.simulate(None, 0.0, early_exit=False).base[-1]).rotation)
+            for lam in lams:
+                r = tr.simulate(sc.payload, lam, early_exit=False)
+                assert r.complete
+                part = np.linalg.norm(pin.log3(pin.XYZQUATToSE3(r.base[-1]).rotation) - arm_only)
+                est = base_rotation_estimate(tr, sc.payload, lam)
+                assert est == pytest.approx(part, rel=tol), (sc.name, conf, lam, part, est)
+    # Without the recoil term (mu' = m_L) the estimate would read low by M_r / m = 0.81 at 0.6.
+    tr = tracker(variant)
+    assert math.degrees(base_rotation_estimate(tr, variant.payload, 0.6)) == pytest.approx(
+        6.28, abs=0.01)
+    assert math.degrees(base_rotation_estimate(tracker(paper), paper.payload, 0.6103)) == (
+        pytest.approx(639.3, abs=0.5))
 
 
 def test_printed_case_is_degenerate(paper):
