@@ -32,7 +32,7 @@ from .tracking import TrajectoryTracker
 
 
 def base_rotation_estimate(tracker: TrajectoryTracker, payload: Payload, lam: float) -> float:
-    """Estimated payload-induced base rotation angle (rad) over the task for coefficient ``lam``."""
+    """Estimated payload-induced base rotation (rad) over the task for coefficient ``lam``."""
     inertia = payload.inertia_of(lam)
     if inertia is None:
         return 0.0
