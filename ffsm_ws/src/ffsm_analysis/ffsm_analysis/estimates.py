@@ -19,8 +19,9 @@ path alone.  If the base's rotation alone carried ``L_r = -H_L``, ``w_b ~ -I_b^-
 Dropping the recoil (``mu' = m_L``) reads low by ``M_r / m``, about ``m_b / (m_b + m_L)``.  What
 this leaves out is the arm's own momentum about ``c_r``, which the motion without payload also
 has: the estimate is the *payload's part* of the base rotation, i.e. the simulated rotation at
-``lam`` minus the one at ``lam = 0`` (``test_tracking.py``: within 2 % on the base-inertia
-variant).  It needs no inverse kinematics.
+``lam`` minus the one at ``lam = 0`` (``test_tracking.py``: within 0.2 % on the base-inertia
+variant, 2-3 % high on the printed case, whose base inertia is not large against the arm's).  It
+needs no inverse kinematics.
 """
 
 from __future__ import annotations
