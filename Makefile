@@ -3,6 +3,8 @@
 #   make demo            set up, build and run the demo
 #   make test            set up, build, run all tests (fails if none ran)
 #   make bench BENCH=x   run ffsm_ws/src/ffsm_analysis/benchmarks/x.py
+#   make cli             install the real ros2 CLI + launch from ../shared/ros2cli
+#                        (ROS2CLI_KIT=DIR for another wheel folder); then source ffsm_ws/tools/env.sh
 #
 # FFSM_USE_SYSTEM_ROS=1 uses a sourced ROS 2 Jazzy install instead of the .venv.
 
@@ -11,7 +13,7 @@ SHELL := /bin/bash
 TOOLS := ffsm_ws/tools
 ENV := source $(TOOLS)/env.sh
 
-.PHONY: all setup build test demo bench freeze clean distclean
+.PHONY: all setup build cli test demo bench freeze clean distclean
 
 all: build
 
@@ -23,6 +25,12 @@ build: setup
 
 test: build
 	bash $(TOOLS)/test.sh
+
+# The ros2 command line for the PyPI-wheel environment, into ffsm_ws/build/ros2cli (env.sh
+# picks it up). `make test` does the same when ../shared/ros2cli exists.
+ROS2CLI_KIT ?= ../shared/ros2cli
+cli: setup
+	FFSM_ROS2CLI_KIT="$(abspath $(ROS2CLI_KIT))" bash $(TOOLS)/ros2cli.sh
 
 demo: build
 	$(ENV) && python -m ffsm_analysis.demo

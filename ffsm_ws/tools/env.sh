@@ -47,5 +47,13 @@ if [[ -f "${_ffsm_root}/ffsm_ws/install/local_setup.bash" ]]; then
   [[ "${_ffsm_u}" == 1 ]] && set -u
   unset _ffsm_u
 fi
-unset _ffsm_root _ffsm_venv
+# The real ROS 2 command line (ros2, ros2 launch, launch_testing), when installed by
+# `make cli` / `make test` from ../shared/ros2cli (tools/ros2cli.sh); a sourced ROS install has
+# its own.
+_ffsm_cli="${FFSM_ROS2CLI_PREFIX:-${_ffsm_root}/ffsm_ws/build/ros2cli}"
+if [[ "${FFSM_USE_SYSTEM_ROS:-0}" != "1" && -f "${_ffsm_cli}/env.sh" ]]; then
+  # shellcheck disable=SC1091
+  source "${_ffsm_cli}/env.sh"
+fi
+unset _ffsm_root _ffsm_venv _ffsm_cli
 unset -f _ffsm_prepend

@@ -5,9 +5,19 @@ set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 WS="${REPO_ROOT}/ffsm_ws"
 
+# The real ros2 CLI / launch / launch_testing for the CLI, README and launch tests: installed
+# from ../shared/ros2cli when that kit exists (idempotent), otherwise whatever is on PATH.
+if [[ "${FFSM_USE_SYSTEM_ROS:-0}" != "1" ]]; then
+  bash "${WS}/tools/ros2cli.sh" --if-kit
+fi
+
 # shellcheck source=env.sh
 source "${WS}/tools/env.sh"
 cd "${WS}"
+if ! command -v ros2 >/dev/null; then
+  echo "[test] no ros2 CLI (no ../shared/ros2cli kit, no ros2 on PATH): the README-command and" \
+       "launch tests will be SKIPPED" >&2
+fi
 
 rm -rf build/*/pytest.xml build/*/test_results
 colcon test --base-paths src --event-handlers console_direct+ summary+ \

@@ -14,6 +14,7 @@
   <depend>sensor_msgs</depend>
   <depend>std_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>visualization_msgs</depend>
 
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
@@ -23,6 +24,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- rosbags (MCAP recording, planner record_bag) is on PyPI only: pip (requirements.txt). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
        pip or apt (python3-dask python3-distributed); see docker/Dockerfile. -->
 

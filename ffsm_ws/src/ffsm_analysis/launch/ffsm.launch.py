@@ -1,29 +1,55 @@
-"""Start the analysis and planner nodes with a shipped scenario (ROS 2 installs with launch)."""
+"""Start the analysis and planner nodes on one scenario and one model.
 
-from launch.actions import DeclareLaunchArgument
+    ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia
+    ros2 launch ffsm_analysis ffsm.launch.py robot_description_file:=/path/model.urdf \
+        end_effector_frame:=ee_link playback_rate:=10.0 record_bag:=/tmp/ffsm_bags
+
+Both nodes always get the same ``scenario``, ``robot_description`` (the URDF text, or the contents
+of ``robot_description_file``) and ``end_effector_frame``; ``playback_rate`` and ``record_bag``
+are the planner's.
+"""
+
+from pathlib import Path
+
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
 
+ARGUMENTS = [
+    ('scenario', 'paper', 'paper | variant_base_inertia | path to a config file'),
+    ('namespace', 'ffsm', 'namespace of both nodes'),
+    ('robot_description', '', 'URDF text overriding the scenario model (root link = base)'),
+    ('robot_description_file', '', 'path of a URDF file overriding the scenario model'),
+    ('end_effector_frame', '', 'end-effector frame of the model (empty: scenario default)'),
+    ('playback_rate', '0.0', 'planner playback: 0 off, 1 real time'),
+    ('record_bag', '', 'planner: folder for an MCAP rosbag2 of each planned motion'),
+]
+
+
+def _nodes(context):
+    arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
+    urdf = arg['robot_description']
+    if arg['robot_description_file']:
+        if urdf:
+            raise RuntimeError('give robot_description or robot_description_file, not both')
+        urdf = Path(arg['robot_description_file']).expanduser().read_text()
+    common = {'scenario': arg['scenario'], 'robot_description': urdf,
+              'end_effector_frame': arg['end_effector_frame']}
+    planner = dict(common, playback_rate=float(arg['playback_rate']),
+                   record_bag=arg['record_bag'])
+    return [
+        Node(package='ffsm_analysis', executable='analysis_node', name='analysis',
+             namespace=arg['namespace'], parameters=[common], output='screen',
+             additional_env={'PYTHONUNBUFFERED': '1'}),
+        Node(package='ffsm_analysis', executable='planner_node', name='planner',
+             namespace=arg['namespace'], parameters=[planner], output='screen',
+             additional_env={'PYTHONUNBUFFERED': '1'}),
+    ]
+
 
 def generate_launch_description():
-    scenario = LaunchConfiguration('scenario')
-    namespace = LaunchConfiguration('namespace')
-    playback = LaunchConfiguration('playback_rate')
-    urdf = LaunchConfiguration('robot_description')
-    params = {'scenario': scenario, 'robot_description': urdf}
-    return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value='paper',
-                              description='paper | variant_base_inertia | path to a config file'),
-        DeclareLaunchArgument('namespace', default_value='ffsm'),
-        DeclareLaunchArgument('playback_rate', default_value='0.0',
-                              description='planner playback: 0 off, 1 real time'),
-        DeclareLaunchArgument('robot_description', default_value='',
-                              description='URDF text overriding the scenario model'),
-        Node(package='ffsm_analysis', executable='analysis_node', name='analysis',
-             namespace=namespace, parameters=[params], output='screen'),
-        Node(package='ffsm_analysis', executable='planner_node', name='planner',
-             namespace=namespace, output='screen',
-             parameters=[dict(params, playback_rate=playback)]),
-    ])
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=text)
+         for name, default, text in ARGUMENTS] + [OpaqueFunction(function=_nodes)])

@@ -69,6 +69,7 @@ class AnalysisNode(Node):
         self.declare_parameter('scenario', 'paper')
         self.declare_parameter('robot_description', '')
         self.declare_parameter('publish_motion_in_result', True)
+        self.declare_parameter('end_effector_frame', '')  # empty: scenario default
         name = self.get_parameter('scenario').value
         urdf = self.get_parameter('robot_description').value
         self.compute_scenario = load_scenario(name, urdf)

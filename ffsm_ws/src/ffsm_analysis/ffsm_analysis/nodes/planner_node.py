@@ -7,26 +7,38 @@
   the inertial frame) as latched topics (reliable, transient local);
 * optional playback (parameter ``playback_rate``: 0 off, 1 real time, 10 ten times faster) as
   ``/ffsm/joint_states`` (``sensor_msgs/JointState``) and ``/ffsm/base_pose``
-  (``geometry_msgs/PoseStamped``).
+  (``geometry_msgs/PoseStamped``);
+* ``/ffsm/robot_description`` (``std_msgs/String``, latched): the model as URDF, for RViz and
+  Foxglove;
+* ``/ffsm/markers`` (``visualization_msgs/MarkerArray``, latched): the end-effector path, the
+  payload at lambda_max and the binding point of each published motion;
+* parameter ``record_bag`` (a folder; empty = off): each published motion is also written as a
+  rosbag2 in MCAP, ``<record_bag>/motion_NNN`` (``nodes/bag.py``);
+* parameter ``end_effector_frame`` (empty = the scenario's): the frame whose path is drawn.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 import threading
 import traceback
 from typing import Any
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Point, PoseStamped
+import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
 
 from ffsm_msgs.msg import MlccResult, MotionPlan
 from ffsm_msgs.srv import PlanMotion
 
 from ..config import load_scenario
 from ..mlcc import check_feasibility
+from ..scene import motion_scene, robot_description_text
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
 from . import spin
@@ -43,9 +55,20 @@ class PlannerNode(Node):
         self.declare_parameter('robot_description', '')
         self.declare_parameter('playback_rate', 0.0)
         self.declare_parameter('frame_id', 'inertial')
-        self.scenario = load_scenario(self.get_parameter('scenario').value,
-                                      self.get_parameter('robot_description').value)
+        self.declare_parameter('end_effector_frame', '')
+        self.declare_parameter('record_bag', '')
+        urdf = self.get_parameter('robot_description').value
+        self.scenario = load_scenario(self.get_parameter('scenario').value, urdf)
         self.frame_id = str(self.get_parameter('frame_id').value)
+        self.ee_frame = str(self.get_parameter('end_effector_frame').value)
+        if self.ee_frame and self.scenario.system.model.getFrameId(self.ee_frame) >= len(
+                self.scenario.system.model.frames):
+            raise ValueError(f'end_effector_frame: no frame {self.ee_frame!r} in the model')
+        self.description = String(data=robot_description_text(self.scenario.model_file, urdf))
+        self.description_pub = self.create_publisher(String, 'robot_description', LATCHED)
+        self.description_pub.publish(self.description)
+        self.marker_pub = self.create_publisher(MarkerArray, 'markers', LATCHED)
+        self.bags: list[Path] = []
         group = MutuallyExclusiveCallbackGroup()
         self.joint_pub = self.create_publisher(JointTrajectory, 'joint_trajectory', LATCHED)
         self.base_pub = self.create_publisher(MultiDOFJointTrajectory, 'base_trajectory',
@@ -74,7 +97,7 @@ class PlannerNode(Node):
             response.motion = cv.motion_to_msg(res, sc.system.joint_names, self.frame_id)
             response.error_code = response.NONE
             if request.publish:
-                self.publish_motion(response.motion)
+                self.publish_motion(response.motion, lam, payload.mass_of(lam))
         except Exception as exc:  # noqa: BLE001 - a request never takes the node down
             response.error_code = error_kind(exc)
             response.error_msg = str(exc)
@@ -84,18 +107,30 @@ class PlannerNode(Node):
 
     def _on_result(self, msg: MlccResult) -> None:
         if msg.error_code == MlccResult.NONE and msg.motion.joint_trajectory.points:
-            self.publish_motion(msg.motion)
+            self.publish_motion(msg.motion, msg.lambda_max, msg.payload_mass, msg.binding)
 
-    def publish_motion(self, motion: MotionPlan) -> None:
-        """Publish the latched trajectories and (re)start the playback."""
-        stamp = self.get_clock().now().to_msg()
+    def publish_motion(self, motion: MotionPlan, lam: float = float('nan'),
+                       mass: float = float('nan'), binding: Any = None) -> None:
+        """Publish the latched trajectories and markers, record a bag, (re)start the playback."""
+        now = self.get_clock().now()
+        stamp = now.to_msg()
         motion.joint_trajectory.header.stamp = stamp
         motion.joint_trajectory.header.frame_id = self.frame_id
         motion.base_trajectory.header.stamp = stamp
         motion.base_trajectory.header.frame_id = self.frame_id
         self.joint_pub.publish(motion.joint_trajectory)
         self.base_pub.publish(motion.base_trajectory)
+        markers = self.markers(motion, lam, mass, binding)
+        self.marker_pub.publish(markers)
         self.published += 1
+        folder = str(self.get_parameter('record_bag').value)
+        if folder:
+            try:
+                self.bags.append(self.record(Path(folder).expanduser(), motion, markers,
+                                             now.nanoseconds))
+                self.get_logger().info(f'motion recorded: {self.bags[-1]}')
+            except Exception:  # noqa: BLE001 - a full disk must not stop the publishing
+                self.get_logger().error(f'record_bag: {traceback.format_exc()}')
         rate = float(self.get_parameter('playback_rate').value)
         pts = motion.joint_trajectory.points
         if rate > 0.0 and len(pts) > 1:
@@ -106,6 +141,93 @@ class PlannerNode(Node):
                 if self._timer is not None:
                     self.destroy_timer(self._timer)
                 self._timer = self.create_timer(max(dt / rate, 1e-3), self._tick)
+
+    def scene(self, motion: MotionPlan):
+        """Forward kinematics (EE, payload) of a motion message."""
+        pts = motion.joint_trajectory.points
+        times = np.array([cv.duration_to_sec(p.time_from_start) for p in pts])
+        q = np.array([list(p.positions) for p in pts])
+        base = np.array([[tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+                          tf.rotation.y, tf.rotation.z, tf.rotation.w]
+                         for tf in (p.transforms[0] for p in motion.base_trajectory.points)])
+        return motion_scene(self.scenario.system, times, q, base, self.scenario.payload.com,
+                            self.ee_frame)
+
+    def markers(self, motion: MotionPlan, lam: float, mass: float,
+                binding: Any = None) -> MarkerArray:
+        """EE path (line strip), payload at the end of the motion, binding point (spheres)."""
+        sc = self.scene(motion)
+        stamp = motion.joint_trajectory.header.stamp
+        out = MarkerArray()
+
+        def marker(ns: str, kind: int, rgba: tuple, scale: float) -> Marker:
+            m = Marker(ns=ns, id=len(out.markers), type=kind, action=Marker.ADD)
+            m.header.frame_id, m.header.stamp = self.frame_id, stamp
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = m.scale.z = scale
+            m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+            out.markers.append(m)
+            return m
+
+        def point(p: np.ndarray) -> Point:
+            return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+        path = marker('ee_path', Marker.LINE_STRIP, (0.1, 0.4, 1.0, 1.0), 0.05)
+        path.points = [point(p) for p in sc.ee]
+        pay = marker('payload', Marker.SPHERE, (1.0, 0.6, 0.0, 0.8), 0.8)
+        pay.pose.position = point(sc.payload[-1])
+        text = marker('payload', Marker.TEXT_VIEW_FACING, (1.0, 1.0, 1.0, 1.0), 0.4)
+        text.pose.position = point(sc.payload[-1] + [0.0, 0.0, 1.0])
+        text.text = f'lambda_max {lam:.4f} ({mass:.0f} kg)'
+        if binding is not None and binding.kind != binding.KIND_NONE:
+            k = int(np.argmin(np.abs(sc.times - binding.time)))
+            bind = marker('binding', Marker.SPHERE, (1.0, 0.1, 0.1, 1.0), 0.4)
+            bind.pose.position = point(sc.ee[k])
+            label = marker('binding', Marker.TEXT_VIEW_FACING, (1.0, 0.3, 0.3, 1.0), 0.4)
+            label.pose.position = point(sc.ee[k] + [0.0, 0.0, 0.8])
+            label.text = f'binding: {binding.kind_name} {binding.name} t={binding.time:.1f} s'
+        return out
+
+    def record(self, folder: Path, motion: MotionPlan, markers: MarkerArray,
+               t0_ns: int) -> Path:
+        """Write the motion (trajectories, markers, model, sampled states) as an MCAP bag."""
+        from .bag import write_bag
+
+        k = 0
+        while (folder / f'motion_{k:03d}').exists():
+            k += 1
+        msgs: list[tuple[str, int, Any]] = [
+            ('/ffsm/robot_description', t0_ns, self.description),
+            ('/ffsm/joint_trajectory', t0_ns, motion.joint_trajectory),
+            ('/ffsm/base_trajectory', t0_ns, motion.base_trajectory),
+            ('/ffsm/markers', t0_ns, markers)]
+        for i, _ in enumerate(motion.joint_trajectory.points):
+            js, ps = self._states(motion, i, None)
+            t = t0_ns + int(round(cv.duration_to_sec(
+                motion.joint_trajectory.points[i].time_from_start) * 1e9))
+            sec, nsec = divmod(t, 1_000_000_000)
+            js.header.stamp.sec = ps.header.stamp.sec = sec
+            js.header.stamp.nanosec = ps.header.stamp.nanosec = nsec
+            msgs += [('/ffsm/joint_states', t, js), ('/ffsm/base_pose', t, ps)]
+        latched = {'/ffsm/robot_description', '/ffsm/joint_trajectory', '/ffsm/base_trajectory',
+                   '/ffsm/markers'}
+        return write_bag(folder / f'motion_{k:03d}', msgs, latched)
+
+    def _states(self, motion: MotionPlan, k: int, now: Any) -> tuple[JointState, PoseStamped]:
+        """JointState and base PoseStamped of sample ``k``."""
+        pts = motion.joint_trajectory.points
+        js = JointState(name=list(motion.joint_trajectory.joint_names),
+                        position=list(pts[k].positions), velocity=list(pts[k].velocities),
+                        effort=list(pts[k].effort))
+        tf = motion.base_trajectory.points[k].transforms[0]
+        ps = PoseStamped()
+        ps.header.frame_id = self.frame_id
+        if now is not None:
+            js.header.stamp = ps.header.stamp = now
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (
+            tf.translation.x, tf.translation.y, tf.translation.z)
+        ps.pose.orientation = tf.rotation
+        return js, ps
 
     def _tick(self) -> None:
         with self._lock:
@@ -119,19 +241,8 @@ class PlannerNode(Node):
                 return
             k = self._cursor
             self._cursor += 1
-        now = self.get_clock().now().to_msg()
-        js = JointState(name=list(motion.joint_trajectory.joint_names),
-                        position=list(pts[k].positions), velocity=list(pts[k].velocities),
-                        effort=list(pts[k].effort))
-        js.header.stamp = now
+        js, ps = self._states(motion, k, self.get_clock().now().to_msg())
         self.state_pub.publish(js)
-        tf = motion.base_trajectory.points[k].transforms[0]
-        ps = PoseStamped()
-        ps.header.stamp = now
-        ps.header.frame_id = self.frame_id
-        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (
-            tf.translation.x, tf.translation.y, tf.translation.z)
-        ps.pose.orientation = tf.rotation
         self.pose_pub.publish(ps)
 
 

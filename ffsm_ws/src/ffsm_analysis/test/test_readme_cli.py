@@ -1,0 +1,141 @@
+"""README commands are tests: the `ros2 ...` lines of README.md run verbatim with the real CLI.
+
+The `ros2 launch` line of the README starts the nodes (in its own process group, in a temporary
+working folder), every other `ros2 ...` command of its bash blocks runs against them with a
+bounded timeout, and the launch is stopped with SIGINT, as Ctrl-C would, and must end cleanly.
+Substitutions (the only ones; the README says so): the optimization and the sweep run with
+``particles: 4``, ``generations: 2``, ``configurations: 3`` and ``lambda_grid_points: 11``.
+
+Needs the real ``ros2`` (``make test`` installs it from ``../shared/ros2cli``); skipped with the
+reason otherwise.
+"""
+
+import os
+from pathlib import Path
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+
+README = Path(__file__).resolve().parents[4] / 'README.md'
+ROS2 = shutil.which('ros2')
+SUBSTITUTIONS = [(r'particles: \d+', 'particles: 4'), (r'generations: \d+', 'generations: 2'),
+                 (r'configurations: \d+', 'configurations: 3'),
+                 (r'lambda_grid_points: \d+', 'lambda_grid_points: 11')]
+
+pytestmark = pytest.mark.skipif(
+    ROS2 is None or not README.is_file(),
+    reason='no ros2 CLI: ../shared/ros2cli is absent (make test installs it from there) and no '
+           'ros2 is on PATH' if ROS2 is None else f'no README at {README}')
+
+
+def readme_commands(text: str) -> list[str]:
+    """Complete shell commands of the README's bash blocks that start with ``ros2`` or
+    ``timeout N ros2`` (continuation lines and multi-line quotes joined, comments dropped)."""
+    out = []
+    for block in re.findall(r'```bash\n(.*?)```', text, re.S):
+        pending = ''
+        for line in block.splitlines():
+            if not pending and (not line.strip() or line.lstrip().startswith('#')):
+                continue
+            pending += line + '\n'
+            try:
+                words = shlex.split(pending, comments=True)
+            except ValueError:       # an open quote: the command goes on
+                continue
+            if pending.rstrip().endswith('\\'):
+                continue
+            cmd, pending = pending.strip(), ''
+            if words[:1] == ['ros2'] or (words[:1] == ['timeout'] and words[2:3] == ['ros2']):
+                out.append(cmd)
+    return out
+
+
+def test_readme_commands_found():
+    cmds = readme_commands(README.read_text())
+    launches = [c for c in cmds if c.startswith('ros2 launch ')]
+    assert launches == ['ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia']
+    assert len(cmds) >= 12, cmds
+
+
+def _expect(cmd: str, out: str, cwd: Path) -> None:
+    """What each README command must answer (besides exit status 0)."""
+    assert 'error_code=0' in out or 'error_code: 0' in out or 'echo' in cmd, out[-2000:]
+    if '/ffsm/evaluate_mlcc' in cmd:
+        assert 'competent=True' in out, out[-2000:]
+        lam = float(re.search(r'lambda_max=([-0-9.e]+)', out).group(1))
+        assert lam > 0.1, out[-2000:]
+        if 'include_motion: true' in cmd:
+            assert 'JointTrajectoryPoint(' in out
+    elif '/ffsm/check_payload_feasibility' in cmd:
+        assert 'feasible=True' in out, out[-2000:]
+    elif '/ffsm/solve_initial_configuration' in cmd:
+        assert 'q_ini=array(' in out or 'q_ini=[' in out, out[-2000:]
+    elif 'echo --once /ffsm/mlcc_result' in cmd:
+        assert 'competent: true' in out and 'lambda_max: 0.' in out, out[-2000:]
+    elif 'echo --once /ffsm/joint_trajectory' in cmd:
+        assert 'joint_names:' in out and '- joint1' in out, out[-2000:]
+    elif '/ffsm/robot_description' in cmd:
+        assert '<robot' in out and 'ee_link' in out, out[-2000:]
+    elif '/ffsm/markers' in cmd:
+        assert 'ee_path' in out and 'payload' in out, out[-2000:]
+    elif 'send_goal' in cmd:
+        assert 'Goal accepted' in out and 'Feedback:' in out, out[-2000:]
+        assert 'Goal finished with status: SUCCEEDED' in out, out[-2000:]
+        if 'analyze_capacity' in cmd:
+            assert (cwd / 'sweep1' / 'sweep.json').is_file()
+    elif '/ffsm/optimize_initial_configuration' in cmd:
+        assert 'q_ini=' in out, out[-2000:]
+
+
+def _run(cmd: str, cwd: Path, timeout: float) -> str:
+    for pattern, repl in SUBSTITUTIONS:
+        cmd = re.sub(pattern, repl, cmd)
+    p = subprocess.run(['bash', '-c', cmd], cwd=cwd, capture_output=True, text=True,
+                       timeout=timeout)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, f'{cmd}\n-> exit {p.returncode}\n{out[-3000:]}'
+    return out
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def test_readme_commands_against_launch(tmp_path):
+    cmds = readme_commands(README.read_text())
+    launch = next(c for c in cmds if c.startswith('ros2 launch '))
+    log = (tmp_path / 'launch.log').open('w')
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    proc = subprocess.Popen(['bash', '-c', f'exec {launch}'], cwd=tmp_path, stdout=log,
+                            stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                            preexec_fn=_default_sigint)
+    try:
+        ran = []
+        for cmd in cmds:
+            if cmd.startswith('ros2 launch '):
+                continue
+            t0 = time.monotonic()
+            out = _run(cmd, tmp_path, timeout=240)
+            _expect(cmd, out, tmp_path)
+            ran.append((cmd.split('\n')[0][:60], round(time.monotonic() - t0, 1)))
+        print('ran:', *ran, sep='\n  ')
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)     # Ctrl-C in the launch terminal
+        try:
+            rc = proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            rc = proc.wait()
+        log.close()
+        subprocess.run(['ros2', 'daemon', 'stop'], capture_output=True, timeout=30)
+    text = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, text[-3000:]
+    for node in ('analysis_node-1', 'planner_node-2'):
+        assert re.search(rf'\[{node}\]: process has finished cleanly', text), text[-3000:]
+    assert "scenario 'variant_base_inertia'" in text
