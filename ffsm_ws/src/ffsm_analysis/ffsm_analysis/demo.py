@@ -28,7 +28,8 @@ from .config import load_scenario
 from .estimates import base_rotation_estimate
 from .nodes.analysis_node import LATCHED
 from .nodes.conversions import duration_to_sec
-from .plots import motion_figures
+from .plots import animate_motion, motion_figures
+from .scene import motion_scene
 from .tracking import TrajectoryTracker
 
 PAPER = {'A': dict(lam=0.6103, tonnes=18.31, binding='joint_torque', tau=499.43, phi=4.77),
@@ -59,6 +60,20 @@ def motion_arrays(msg: MlccResult) -> dict[str, np.ndarray]:
             'qdot': np.array([p.velocities for p in pts]),
             'tau': np.array([p.effort for p in pts]),
             'euler': np.array(msg.motion.base_attitude_euler).reshape(-1, 3)}
+
+
+def animation(msg: MlccResult, out: Path) -> Path:
+    """GIF of the free-floating arm carrying the payload at lambda_max (variant, B)."""
+    sc = load_scenario('variant_base_inertia')
+    pts = msg.motion.joint_trajectory.points
+    base = np.array([[tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+                      tf.rotation.y, tf.rotation.z, tf.rotation.w]
+                     for tf in (p.transforms[0] for p in msg.motion.base_trajectory.points)])
+    scene = motion_scene(sc.system, [duration_to_sec(p.time_from_start) for p in pts],
+                         np.array([p.positions for p in pts]), base, sc.payload.com)
+    return animate_motion(scene, out / 'variant_motion.gif',
+                          f'variant B, lambda_max {msg.lambda_max:.2f} '
+                          f'({msg.payload_mass / 1e3:.1f} t)')
 
 
 def call(node, client, request, timeout: float):
@@ -131,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
             files = motion_figures(motions, out, scen, limits={
                 'qdot': math.radians(1.0), 'tau': 500.0, 'euler': math.radians(5.0)})
             print(f'{label}: figures ' + ', '.join(str(f) for f in files))
+        gif = animation(results[('variant_base_inertia', 'B')], out)
+        print(f'animation of the variant, B at lambda_max: {gif}')
         # The planner republishes the motion of each /ffsm result on its latched topic.
         got = []
         node.create_subscription(JointTrajectory, '/ffsm/joint_trajectory', got.append, LATCHED)

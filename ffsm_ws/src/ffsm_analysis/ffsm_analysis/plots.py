@@ -58,3 +58,52 @@ def motion_figures(motions: dict[str, dict[str, np.ndarray]], out_dir: str | Pat
         plt.close(fig)
         written.append(path)
     return written
+
+
+def animate_motion(scene, path: str | Path, title: str = '', frames: int = 40,
+                   fps: int = 8, dpi: int = 70) -> Path:
+    """GIF of a free-floating motion (``scene.MotionScene``): arm, base axes, payload, EE path.
+
+    The base triad rotates with the base attitude; the end-effector path is traced as it goes.
+    ``frames`` samples of the motion are drawn (Pillow writer, a few hundred kB).
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    k = len(scene.times)
+    idx = np.unique(np.linspace(0, k - 1, max(2, frames)).round().astype(int))
+    pts = np.concatenate([scene.chain.reshape(-1, 3), scene.payload])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2 + 0.5
+    fig = plt.figure(figsize=(5.5, 4.5))
+    ax = fig.add_subplot(projection='3d')
+    for setlim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, strict=True):
+        setlim(c - half, c + half)
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z [m]')
+    ax.plot(*scene.ee.T, color='0.75', lw=1, ls='--', label='EE path')
+    arm, = ax.plot([], [], [], 'o-', color='tab:blue', lw=2, ms=3, label='arm')
+    trace, = ax.plot([], [], [], color='tab:green', lw=2, label='EE so far')
+    load, = ax.plot([], [], [], 'o', color='tab:orange', ms=12, label='payload')
+    axes = [ax.plot([], [], [], color=c, lw=2)[0] for c in ('r', 'g', 'b')]
+    text = ax.set_title('')
+    ax.legend(loc='upper left', fontsize=7)
+    size = 0.25 * half
+
+    def draw(i: int):
+        c = scene.chain[i]
+        arm.set_data_3d(c[:, 0], c[:, 1], c[:, 2])
+        trace.set_data_3d(*scene.ee[:i + 1].T)
+        load.set_data_3d([scene.payload[i, 0]], [scene.payload[i, 1]], [scene.payload[i, 2]])
+        for j, line in enumerate(axes):
+            end = c[0] + size * scene.base_rotation[i][:, j]
+            line.set_data_3d([c[0, 0], end[0]], [c[0, 1], end[1]], [c[0, 2], end[2]])
+        text.set_text(f'{title}  t = {scene.times[i]:.0f} s')
+        return [arm, trace, load, *axes, text]
+
+    anim = FuncAnimation(fig, draw, frames=idx, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path
