@@ -14,8 +14,12 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
     SIGINT and SIGTERM (rclpy's handlers) end the spin; then the node's ``request_stop()`` (if
     any) makes running jobs stop within one evaluation, and a watchdog ends the process after
     ``GRACE_S`` seconds should a callback still be busy (worker processes exit with it).
+    Ctrl-C in a ``ros2 launch`` terminal interrupts a node twice (the terminal signals the whole
+    process group, launch forwards SIGINT once more): further interrupts are ignored once the
+    shutdown has begun, so that it completes and the node exits with status 0.
     """
     import os
+    import signal
     import threading
 
     import rclpy
@@ -32,6 +36,7 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None and hasattr(node, 'request_stop'):
             node.request_stop()
         watchdog = threading.Timer(GRACE_S, lambda: os._exit(0))

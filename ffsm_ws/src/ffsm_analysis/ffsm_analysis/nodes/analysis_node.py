@@ -92,6 +92,7 @@ class AnalysisNode(Node):
         self.output_root = Path(self.get_parameter('output_root').value or default_output_root())
         self.dask_address = str(self.get_parameter('dask_scheduler_address').value)
         self._stopping = threading.Event()
+        self.declare_parameter('end_effector_frame', '')  # empty: scenario default
         name = self.get_parameter('scenario').value
         urdf = self.get_parameter('robot_description').value
         self.compute_scenario = load_scenario(name, urdf)
