@@ -92,11 +92,31 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
         assert 'q_ini=' in out, out[-2000:]
 
 
-def _run(cmd: str, cwd: Path, timeout: float) -> str:
+def _text(x) -> str:
+    return x.decode(errors='replace') if isinstance(x, bytes) else (x or '')
+
+
+def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 2) -> str:
+    """Run a README command; retry once when its request was lost in DDS discovery.
+
+    Upstream race (rclpy / Fast DDS): ``wait_for_server`` can return before the server has
+    matched the client's reply reader, and the first request then never gets an answer (the
+    node stays idle; seen under load). A retry is what a user would do; a second loss fails.
+    """
     for pattern, repl in SUBSTITUTIONS:
         cmd = re.sub(pattern, repl, cmd)
-    p = subprocess.run(['bash', '-c', cmd], cwd=cwd, capture_output=True, text=True,
-                       timeout=timeout)
+    for attempt in range(attempts):
+        try:
+            p = subprocess.run(['bash', '-c', cmd], cwd=cwd, capture_output=True, text=True,
+                               timeout=timeout, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+            break
+        except subprocess.TimeoutExpired as exc:
+            partial = _text(exc.stdout) + _text(exc.stderr)
+            lost = ('Sending goal' in partial and 'Goal accepted' not in partial) or (
+                'requester: making request' in partial and 'response:' not in partial)
+            if not lost or attempt + 1 == attempts:
+                raise AssertionError(f'{cmd}\n-> timed out after {timeout} s\n'
+                                     f'{partial[-3000:]}') from exc
     out = p.stdout + p.stderr
     assert p.returncode == 0, f'{cmd}\n-> exit {p.returncode}\n{out[-3000:]}'
     return out
@@ -120,7 +140,7 @@ def test_readme_commands_against_launch(tmp_path):
             if cmd.startswith('ros2 launch '):
                 continue
             t0 = time.monotonic()
-            out = _run(cmd, tmp_path, timeout=240)
+            out = _run(cmd, tmp_path, timeout=150)
             _expect(cmd, out, tmp_path)
             ran.append((cmd.split('\n')[0][:60], round(time.monotonic() - t0, 1)))
         print('ran:', *ran, sep='\n  ')
