@@ -18,7 +18,7 @@ import yaml
 from .constraints import ConstraintLimits
 from .free_floating import FreeFloatingManipulator
 from .mlcc import SearchSettings
-from .model import ModelError, build_model, build_model_from_urdf, load_description
+from .model import PLACEHOLDER_RATE_EFFORT, ModelError, build_model, load_description, load_urdf
 from .payload import Payload
 from .poses import pose_from_vector
 from .tracking import TrackingMode, TrackingTask
@@ -71,14 +71,57 @@ def _deg_or_rad(section: dict, key: str, n: int, default: float) -> np.ndarray:
     return np.broadcast_to(v, (n,)).astype(float)
 
 
-def parse_limits(section: dict, n: int) -> ConstraintLimits:
-    """Constraint limits from a config section (degree keys allowed)."""
+def model_limits(system: FreeFloatingManipulator) -> dict[str, np.ndarray]:
+    """Joint limits the model itself gives (URDF ``<limit>``, DH YAML ``limits``).
+
+    Unbounded joints (continuous, placeholder |q| >= 1e6) have no angle limit (+-inf);
+    placeholder rates and efforts (>= 1e8) are unbounded (inf) as well.
+    """
+    big = PLACEHOLDER_RATE_EFFORT
+    qdot = np.where(system.qdot_max >= big, np.inf, system.qdot_max)
+    tau = np.where(system.tau_max >= big, np.inf, system.tau_max)
+    return {'q_min': np.where(system.unbounded, -np.inf, system.q_min),
+            'q_max': np.where(system.unbounded, np.inf, system.q_max),
+            'qdot_max': qdot, 'tau_min': -tau, 'tau_max': tau}
+
+
+def limit_sources(section: dict, system: FreeFloatingManipulator | None) -> dict[str, str]:
+    """Where each constraint limit comes from: ``scenario``, ``model`` or ``unbounded``."""
+    out = {}
+    lim = model_limits(system) if system is not None else {}
+    for name in ('q_min', 'q_max', 'qdot_max', 'tau_min', 'tau_max'):
+        if any(k in section for k in (name, name + '_deg', name + '_deg_s')):
+            out[name] = 'scenario'
+        elif name in lim and np.all(np.isfinite(lim[name])):
+            out[name] = 'model'
+        elif name in lim:
+            out[name] = 'model (unbounded: ' + ', '.join(
+                n for n, v in zip(system.joint_names, lim[name], strict=True)
+                if not np.isfinite(v)) + ')'
+        else:
+            out[name] = 'default'
+    return out
+
+
+def parse_limits(section: dict, n: int, system: FreeFloatingManipulator | None = None
+                 ) -> ConstraintLimits:
+    """Constraint limits: the scenario section (degree keys allowed) over the model's limits.
+
+    Without ``system`` the paper's values are the defaults (+-180 deg, 1 deg/s, +-500 N m).
+    """
+    lim = model_limits(system) if system is not None else {
+        'q_min': np.radians(np.full(n, -180.0)), 'q_max': np.radians(np.full(n, 180.0)),
+        'qdot_max': np.radians(np.full(n, 1.0)), 'tau_min': np.full(n, -500.0),
+        'tau_max': np.full(n, 500.0)}
+
+    def pick(name: str) -> np.ndarray:
+        if any(k in section for k in (name, name + '_deg', name + '_deg_s')):
+            return _deg_or_rad(section, name, n, 0.0)
+        return lim[name]
+
     return ConstraintLimits(
-        q_min=_deg_or_rad(section, 'q_min', n, -180.0),
-        q_max=_deg_or_rad(section, 'q_max', n, 180.0),
-        qdot_max=_deg_or_rad(section, 'qdot_max', n, 1.0),
-        tau_min=np.broadcast_to(np.asarray(section.get('tau_min', -500.0), float), (n,)).copy(),
-        tau_max=np.broadcast_to(np.asarray(section.get('tau_max', 500.0), float), (n,)).copy(),
+        q_min=pick('q_min'), q_max=pick('q_max'), qdot_max=pick('qdot_max'),
+        tau_min=pick('tau_min'), tau_max=pick('tau_max'),
         base_attitude_max=_deg_or_rad(section, 'base_attitude_max', 3, 5.0),
         tol_q=_deg_or_rad(section, 'tol_q', n, 5.0),
         tol_qdot=_deg_or_rad(section, 'tol_qdot', n, 0.1),
@@ -114,6 +157,8 @@ class Scenario:
     ik: dict[str, Any] = field(default_factory=dict)
     pso: dict[str, Any] = field(default_factory=dict)
     model_file: str = ''
+    limit_sources: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)     # model warnings for the node log
 
     @property
     def ee_pose_ini(self) -> pin.SE3:
@@ -154,42 +199,73 @@ class Scenario:
         return TrackingTask(**kw)
 
 
-def build_system(model_section: dict, base_dir: Path | None = None) -> tuple[Any, str]:
-    """Build the manipulator from ``model: {file, base_inertia_scale}`` (YAML DH or URDF)."""
-    name = str(model_section.get('file', 'paper_7dof.yaml'))
+def resolve_model_file(name: str, scenario_dir: Path | None) -> Path:
+    """Path of ``model.file``: absolute, or relative to the scenario file's folder.
+
+    A relative name not found there is looked up in the package's ``models/`` folder.
+    """
     p = Path(name)
-    if not p.is_absolute():
-        p = (base_dir or share_dir() / 'models') / p
-    if not p.is_file():
-        raise ModelError(f'model.file: no such file {str(p)!r}')
+    if p.is_absolute():
+        candidates = [p]
+    else:
+        candidates = ([scenario_dir / p] if scenario_dir else []) + [share_dir() / 'models' / p]
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise ModelError(f'model.file: no such file {name!r} (looked in '
+                     f'{[str(c.parent) for c in candidates]})')
+
+
+def build_system(model_section: dict, base_dir: Path | None = None,
+                 end_effector_frame: str = '', notes: list[str] | None = None
+                 ) -> tuple[Any, str]:
+    """Build the manipulator from ``model: {file, base_inertia_scale, end_effector_frame}``.
+
+    ``file`` is a DH YAML or a URDF, relative paths against ``base_dir`` (the scenario's
+    folder).  A non-empty ``end_effector_frame`` overrides the scenario's.
+    """
+    p = resolve_model_file(str(model_section.get('file', 'paper_7dof.yaml')), base_dir)
     scale = float(model_section.get('base_inertia_scale', 1.0))
     if not (math.isfinite(scale) and scale > 0):
         raise ModelError('model.base_inertia_scale: must be > 0')
     if p.suffix == '.urdf':
-        model = build_model_from_urdf(p, model_section.get('end_effector_frame', 'ee_link'))
-        base = model.inertias[1]
-        model.inertias[1] = pin.Inertia(base.mass, base.lever, base.inertia * scale)
-    else:
-        desc = load_description(p)
-        desc.base.inertia = desc.base.inertia * scale
-        model = build_model(desc)
-    return FreeFloatingManipulator(model), str(p)
+        um = load_urdf(p, end_effector_frame or str(model_section.get('end_effector_frame', '')),
+                       'model.file')
+        base = um.model.inertias[1]
+        um.model.inertias[1] = pin.Inertia(base.mass, base.lever, base.inertia * scale)
+        if notes is not None:
+            notes.extend(um.notes)
+        return FreeFloatingManipulator(um.model, unbounded=um.unbounded), str(p)
+    if end_effector_frame:
+        raise ModelError('end_effector_frame: a DH YAML model has one end-effector frame; '
+                         'leave end_effector_frame empty')
+    desc = load_description(p)
+    desc.base.inertia = desc.base.inertia * scale
+    return FreeFloatingManipulator(build_model(desc)), str(p)
 
 
-def load_scenario(path: str | Path = 'paper', robot_description: str = '') -> Scenario:
+def load_scenario(path: str | Path = 'paper', robot_description: str = '',
+                  end_effector_frame: str = '') -> Scenario:
     """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``).
 
     A non-empty ``robot_description`` (URDF XML text, root link = base) replaces the
-    scenario's model file, as a ``robot_description`` parameter does for ROS nodes.
+    scenario's model file, as a ``robot_description`` parameter does for ROS nodes; a
+    non-empty ``end_effector_frame`` replaces the scenario's ``model.end_effector_frame``
+    (empty everywhere: the tip link of the chain).
     """
     cfg = load_config_dict(path)
     model_section = dict(cfg.get('model', {}))
+    notes: list[str] = []
     if robot_description.strip():
-        model = build_model_from_urdf(robot_description,
-                                      model_section.get('end_effector_frame', 'ee_link'))
-        system, model_file = FreeFloatingManipulator(model), 'robot_description'
+        um = load_urdf(robot_description,
+                       end_effector_frame or str(model_section.get('end_effector_frame', '')),
+                       'robot_description')
+        notes.extend(um.notes)
+        system = FreeFloatingManipulator(um.model, unbounded=um.unbounded)
+        model_file = 'robot_description'
     else:
-        system, model_file = build_system(model_section)
+        system, model_file = build_system(model_section, Path(cfg['_path']).parent,
+                                          end_effector_frame, notes)
     n = system.n
     named = {k: np.radians(np.asarray(v, dtype=float))
              for k, v in (cfg.get('named_configurations_deg') or {}).items()}
@@ -203,9 +279,10 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '') -> Sc
         name=str(cfg.get('scenario', Path(cfg['_path']).stem)),
         description=str(cfg.get('description', '')).strip(), system=system,
         payload=parse_payload(cfg.get('payload', {})),
-        limits=parse_limits(cfg.get('limits', {}), n),
+        limits=parse_limits(cfg.get('limits', {}), n, system),
         search=SearchSettings(float(s.get('initial_step', 0.02)),
                               int(s.get('max_refinements', 15)),
                               float(s.get('lambda_upper', 1.0))).validated(),
         task_defaults=dict(cfg.get('task', {})), named_configurations=named,
-        ik=dict(cfg.get('ik', {})), pso=dict(cfg.get('pso', {})), model_file=model_file)
+        ik=dict(cfg.get('ik', {})), pso=dict(cfg.get('pso', {})), model_file=model_file,
+        limit_sources=limit_sources(cfg.get('limits', {}), system), notes=notes)

@@ -39,7 +39,8 @@ class GeneralizedJacobian:
 class FreeFloatingManipulator:
     """A free-floating base + n-joint arm + payload fused with the last link (Section 2)."""
 
-    def __init__(self, model: pin.Model, ee_frame: str = EE_FRAME) -> None:
+    def __init__(self, model: pin.Model, ee_frame: str = EE_FRAME,
+                 unbounded: np.ndarray | None = None) -> None:
         if model.joints[1].shortname() != 'JointModelFreeFlyer':
             raise ValueError('model: the root joint must be a JointModelFreeFlyer')
         self.model = model.copy()
@@ -56,6 +57,12 @@ class FreeFloatingManipulator:
         self.q_max = self.model.upperPositionLimit[7:].copy()
         self.qdot_max = self.model.velocityLimit[6:].copy()
         self.tau_max = self.model.effortLimit[6:].copy()
+        # Revolute joints wrap by 2 pi (IK); unbounded ones (continuous / placeholder limits)
+        # have no joint-angle constraint, [q_min, q_max] = [-pi, pi] is their wrap/PSO range.
+        self.revolute = np.array([self.model.joints[j].shortname().startswith('JointModelR')
+                                  for j in range(2, self.model.njoints)], dtype=bool)
+        self.unbounded = (np.zeros(self.n, dtype=bool) if unbounded is None
+                          else np.asarray(unbounded, dtype=bool).copy())
         self.payload_lambda = 0.0
 
     # --- payload (Eq. 5) -------------------------------------------------------------------

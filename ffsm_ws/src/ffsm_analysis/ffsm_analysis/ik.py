@@ -23,10 +23,18 @@ class IkResult:
     message: str
 
 
-def wrap_to_limits(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray) -> np.ndarray | None:
-    """Shift each angle by multiples of 2 pi into [q_min, q_max]; None if impossible."""
+def wrap_to_limits(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                   revolute: np.ndarray | None = None) -> np.ndarray | None:
+    """Shift each angle by multiples of 2 pi into [q_min, q_max]; None if impossible.
+
+    Coordinates with ``revolute[k]`` False (prismatic joints) are not wrapped, only checked.
+    """
     out = q.copy()
     for k in range(q.size):
+        if revolute is not None and not revolute[k]:
+            if not q_min[k] - 1e-12 <= q[k] <= q_max[k] + 1e-12:
+                return None
+            continue
         v = q_min[k] + math.remainder(q[k] - q_min[k] - math.pi, 2 * math.pi) + math.pi
         if not q_min[k] - 1e-12 <= v <= q_max[k] + 1e-12:
             return None
@@ -71,7 +79,7 @@ def solve_initial_configuration(system: FreeFloatingManipulator, target: pin.SE3
         if np.linalg.norm(dq) <= tolerance:
             err = pin.log6(system.ee_pose(q).inverse() * target).vector
             ep, er = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
-            wrapped = wrap_to_limits(q[7:], system.q_min, system.q_max)
+            wrapped = wrap_to_limits(q[7:], system.q_min, system.q_max, system.revolute)
             if wrapped is None:
                 return IkResult(False, q[7:].copy(), it, ep, er,
                                 'converged outside the joint limits')

@@ -365,29 +365,118 @@ def check_model_inertias(model: pin.Model, source: str) -> None:
                                  f'moments {eig.tolist()})')
 
 
-def build_model_from_urdf(urdf: str | Path, ee_frame: str = 'ee_link') -> pin.Model:
+PLACEHOLDER_POSITION = 1e6    # rad: |limit| at or above this means "no position limit"
+PLACEHOLDER_RATE_EFFORT = 1e8  # rad/s, N m: at or above this means "no limit"
+
+
+@dataclass
+class UrdfModel:
+    """A URDF built for ffsm: the model, which joints are unbounded, and what was normalized."""
+
+    model: pin.Model
+    unbounded: np.ndarray                        # (n,) bool: continuous or placeholder limits
+    notes: list[str] = field(default_factory=list)   # warnings for the log
+
+
+def _leaf_links(root: Any) -> list[str]:
+    parents = {j.find('parent').get('link') for j in root.iter('joint')
+               if j.find('parent') is not None}
+    return [lk.get('name') for lk in root.iter('link') if lk.get('name') not in parents]
+
+
+def normalize_urdf(text: str, source: str) -> tuple[str, dict[str, str], list[str], str]:
+    """Rewrite a URDF so that every arm joint is one coordinate (Pinocchio nq = nv = 1).
+
+    ``continuous`` joints and revolute joints with placeholder limits (|limit| >= 1e6 rad)
+    become revolute joints with limits [-pi, pi], used only as the IK wrap range and the PSO
+    bounds (a revolute joint with an unbounded angle coordinate has the same dynamics as a
+    continuous one; the joint-angle constraint is off for them).  Returns the text, the
+    unbounded joints (name -> reason), notes for the log, and the tip link (the single leaf
+    link, '' if ambiguous).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ModelError(f'{source}: not valid URDF XML: {exc}') from exc
+    if root.tag != 'robot':
+        raise ModelError(f'{source}: the root element must be <robot>, got <{root.tag}>')
+    unbounded: dict[str, str] = {}
+    notes: list[str] = []
+    for j in root.iter('joint'):
+        kind, name = j.get('type'), j.get('name')
+        lim = j.find('limit')
+        if kind == 'continuous':
+            unbounded[name] = 'continuous'
+        elif kind == 'revolute' and lim is not None:
+            lo, hi = float(lim.get('lower', 0.0)), float(lim.get('upper', 0.0))
+            if max(abs(lo), abs(hi)) >= PLACEHOLDER_POSITION:
+                unbounded[name] = f'placeholder position limits [{lo:g}, {hi:g}]'
+        else:
+            continue
+        if lim is None:
+            lim = ET.SubElement(j, 'limit', velocity='0', effort='0')
+        for key in ('velocity', 'effort'):
+            v = float(lim.get(key, 0.0))
+            if v >= PLACEHOLDER_RATE_EFFORT:
+                notes.append(f"{source}: joint '{name}' {key} limit {v:g} is a placeholder: "
+                             'treated as unbounded')
+        if name in unbounded:
+            j.set('type', 'revolute')
+            lim.set('lower', repr(-math.pi))
+            lim.set('upper', repr(math.pi))
+            notes.append(f"{source}: joint '{name}' ({unbounded[name]}) is unbounded: no "
+                         'joint-angle constraint, IK wrap and PSO bounds [-pi, pi]')
+    leaves = _leaf_links(root)
+    return ET.tostring(root, encoding='unicode'), unbounded, notes, (
+        leaves[0] if len(leaves) == 1 else '')
+
+
+def load_urdf(urdf: str | Path, ee_frame: str = '', source: str = 'robot_description'
+              ) -> UrdfModel:
     """Load a URDF (root link = base) with a free-flyer root joint; add the ``ee`` frame.
 
-    ``urdf`` is a file path or the XML text itself (as in a ``robot_description`` parameter).
+    ``urdf`` is a file path or the XML text itself (as in a ``robot_description`` parameter);
+    ``source`` names it in errors (``robot_description`` or ``model.file``).  Revolute,
+    continuous and prismatic joints are accepted (fixed joints are merged by Pinocchio);
+    ``ee_frame`` empty selects the tip link of the chain when there is exactly one.
     """
     text = str(urdf)
-    if text.lstrip().startswith('<'):
-        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
-    else:
+    if not text.lstrip().startswith('<'):
         if not Path(text).is_file():
-            raise ModelError(f'robot_description: no such URDF file {text!r}')
-        model = pin.buildModelFromUrdf(text, pin.JointModelFreeFlyer())
+            raise ModelError(f'{source}: no such URDF file {text!r}')
+        text = Path(text).read_text(encoding='utf-8')
+    text, unbounded, notes, tip = normalize_urdf(text, source)
+    try:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+    except Exception as exc:  # noqa: BLE001 - Pinocchio's parser raises plain RuntimeErrors
+        raise ModelError(f'{source}: Pinocchio cannot build the URDF: {exc}') from exc
     model.names[1] = BASE_JOINT
-    if not model.existFrame(ee_frame):
-        raise ModelError(f'end_effector_frame: URDF has no frame {ee_frame!r}')
-    f = model.frames[model.getFrameId(ee_frame)]
-    model.addFrame(make_frame(EE_FRAME, f.parentJoint, f.placement, pin.FrameType.OP_FRAME))
     for jid in range(2, model.njoints):
         if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
-            raise ModelError(f'robot_description: joint {model.names[jid]!r} is not a 1-DOF joint')
-    check_model_inertias(model, 'robot_description')
+            raise ModelError(f'{source}: joint {model.names[jid]!r} '
+                             f'({model.joints[jid].shortname()}) is not a 1-DOF joint')
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    name = ee_frame or tip
+    if not name:
+        raise ModelError(f'end_effector_frame: the chain has no single tip link; choose one of '
+                         f'{links}')
+    if not model.existFrame(name):
+        raise ModelError(f'end_effector_frame: {source} has no frame {name!r}; available: '
+                         f'{links}')
+    f = model.frames[model.getFrameId(name)]
+    model.addFrame(make_frame(EE_FRAME, f.parentJoint, f.placement, pin.FrameType.OP_FRAME))
+    check_model_inertias(model, source)
     model.gravity = pin.Motion.Zero()
-    return model
+    mask = np.array([model.names[j] in unbounded for j in range(2, model.njoints)], dtype=bool)
+    return UrdfModel(model, mask, notes)
+
+
+def build_model_from_urdf(urdf: str | Path, ee_frame: str = '',
+                          source: str = 'robot_description') -> pin.Model:
+    """:func:`load_urdf` returning the Pinocchio model only."""
+    return load_urdf(urdf, ee_frame, source).model
 
 
 def load_model(path: str | Path) -> pin.Model:

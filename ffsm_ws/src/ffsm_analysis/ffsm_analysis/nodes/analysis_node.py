@@ -95,8 +95,13 @@ class AnalysisNode(Node):
         self.declare_parameter('end_effector_frame', '')  # empty: scenario default
         name = self.get_parameter('scenario').value
         urdf = self.get_parameter('robot_description').value
-        self.compute_scenario = load_scenario(name, urdf)
-        self.ik_scenario = load_scenario(name, urdf)
+        ee = str(self.get_parameter('end_effector_frame').value)
+        self.compute_scenario = load_scenario(name, urdf, ee)
+        self.ik_scenario = load_scenario(name, urdf, ee)
+        for note in self.compute_scenario.notes:
+            self.get_logger().warning(note)
+        self.get_logger().info('limits from: ' + ', '.join(
+            f'{k} {v}' for k, v in self.compute_scenario.limit_sources.items()))
         self.scenario_name = self.compute_scenario.name
         self.compute_group = MutuallyExclusiveCallbackGroup()
         self.ik_group = MutuallyExclusiveCallbackGroup()
@@ -136,7 +141,8 @@ class AnalysisNode(Node):
     def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
         """Task, payload and tracker of a request (node defaults for empty fields)."""
         sc = self.compute_scenario
-        limits = cv.limits_from_msgs(request.limits, sc)
+        limits = cv.require_bounded(cv.limits_from_msgs(request.limits, sc),
+                                    sc.system.joint_names)
         task = cv.task_from_msg(request.task, sc, self.bounds, limits)
         payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
         return task, payload, TrajectoryTracker(sc.system, task, limits)
@@ -270,7 +276,8 @@ class AnalysisNode(Node):
                 error_msg='an initial-configuration optimization is already running')
         try:
             sc = self.compute_scenario
-            if self.get_parameter('robot_description').value:
+            if self.get_parameter('robot_description').value or self.get_parameter(
+                    'end_effector_frame').value:
                 raise cv.RequestError('robot_description: the optimization workers load the '
                                       'scenario model file; a robot_description override is '
                                       'not supported for it')
@@ -342,7 +349,8 @@ class AnalysisNode(Node):
         try:
             goal = goal_handle.request
             sc = self.compute_scenario
-            if self.get_parameter('robot_description').value:
+            if self.get_parameter('robot_description').value or self.get_parameter(
+                    'end_effector_frame').value:
                 raise cv.RequestError('robot_description: sweeps load the scenario model file')
             overrides = cv.job_overrides(goal, sc, self.bounds)
             n = self.bounds.count(int(goal.configurations) or 20, 'configurations',

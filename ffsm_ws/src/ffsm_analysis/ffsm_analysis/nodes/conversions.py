@@ -233,6 +233,21 @@ def job_overrides(request: Any, scenario: Scenario,
     return out
 
 
+def require_bounded(limits: ConstraintLimits, joint_names: list[str]) -> ConstraintLimits:
+    """The MLCC needs a rate and a torque limit for every joint (the paper's Eqs. 18-19).
+
+    Unbounded values (URDF placeholders, no ``<limit>``) must come from the scenario or the
+    request: refused with the field and the joint, never treated as 0.
+    """
+    for name in ('qdot_max', 'tau_min', 'tau_max'):
+        vals = getattr(limits, name)
+        bad = [j for j, v in zip(joint_names, vals, strict=True) if not math.isfinite(v)]
+        if bad:
+            raise RequestError(f'limits.{name}: joints {bad} have no limit in the model (missing '
+                               'or a placeholder); give one in the request or the scenario')
+    return limits
+
+
 def check_joint_values(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, field: str,
                        joint_names: list[str]) -> np.ndarray:
     """Joint values must be finite and inside [q_min, q_max]; the error names the joint."""

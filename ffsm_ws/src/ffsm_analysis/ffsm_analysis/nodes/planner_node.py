@@ -58,7 +58,8 @@ class PlannerNode(Node):
         self.declare_parameter('end_effector_frame', '')
         self.declare_parameter('record_bag', '')
         urdf = self.get_parameter('robot_description').value
-        self.scenario = load_scenario(self.get_parameter('scenario').value, urdf)
+        self.scenario = load_scenario(self.get_parameter('scenario').value, urdf,
+                                      str(self.get_parameter('end_effector_frame').value))
         self.frame_id = str(self.get_parameter('frame_id').value)
         self.bounds = declare_bounds(self)
         self.ee_frame = str(self.get_parameter('end_effector_frame').value)
