@@ -96,7 +96,7 @@ def _text(x) -> str:
     return x.decode(errors='replace') if isinstance(x, bytes) else (x or '')
 
 
-def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 2) -> str:
+def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 3) -> str:
     """Run a README command; retry once when its request was lost in DDS discovery.
 
     Upstream race (rclpy / Fast DDS): ``wait_for_server`` can return before the server has
@@ -109,6 +109,12 @@ def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 2) -> str:
         try:
             p = subprocess.run(['bash', '-c', cmd], cwd=cwd, capture_output=True, text=True,
                                timeout=timeout, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+            # The CLI daemon's graph cache can lag behind discovery (kit README, known
+            # limits): 'does not appear to be published yet' -> retry after a moment.
+            if p.returncode != 0 and 'Could not determine the type' in p.stderr and (
+                    attempt + 1 < attempts):
+                time.sleep(3.0)
+                continue
             break
         except subprocess.TimeoutExpired as exc:
             partial = _text(exc.stdout) + _text(exc.stderr)
