@@ -6,7 +6,10 @@ was accepted (or hung, or wrote files) before the fix.
 
 import math
 from pathlib import Path
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -274,3 +277,69 @@ def test_operator_parameters_set_the_bounds(ros, tmp_path):
         ik = call(graph, SolveInitialConfiguration, name,
                   SolveInitialConfiguration.Request(max_iterations=10, tolerance=1e-3))
         assert ik.error_code == INVALID and 'min_ik_tolerance' in ik.error_msg
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        text = (task / 'children').read_text().split()
+        out += [int(c) for c in text]
+    return out
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().split()[2] == 'Z'
+    except OSError:
+        return True
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
+def test_busy_node_stops_on_signal_and_its_workers_die(tmp_path, sig):
+    """A node in the middle of a 2-worker optimization ends within seconds of SIGTERM/SIGINT."""
+    import rclpy
+
+    ns = f'ffsm_sig_{sig.name.lower()}'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'ffsm_analysis.nodes.analysis_node', '--ros-args',
+         '-r', f'__ns:=/{ns}', '-p', f'scenario:={SCENARIO}', '-p', f'output_root:={tmp_path}'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    client = rclpy.create_node('ffsm_sig_client', context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(client)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        from rclpy.action import ActionClient
+
+        action = ActionClient(client, OptimizeAction, f'/{ns}/optimize_initial_configuration')
+        assert action.wait_for_server(timeout_sec=60.0), 'node did not come up'
+        goal = OptimizeAction.Goal()
+        goal.task.control_period = Duration(sec=0, nanosec=100_000_000)
+        goal.pso = [PsoSettings(particles=200, generations=5, workers=2, seed=3)]
+        action.send_goal_async(goal)
+        deadline = time.monotonic() + 60
+        workers: list[int] = []
+        while len(workers) < 2:          # the pool is up and evaluating particles
+            assert time.monotonic() < deadline and proc.poll() is None
+            workers = [c for c in _children(proc.pid)
+                       if 'spawn_main' in Path(f'/proc/{c}/cmdline').read_text(errors='ignore')]
+            time.sleep(0.2)
+        time.sleep(1.0)
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        proc.wait(timeout=15)
+        assert time.monotonic() - t0 < 10.0
+        deadline = time.monotonic() + 5
+        while not all(_gone(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert all(_gone(w) for w in workers), 'worker processes outlived their node'
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        executor.shutdown()
+        client.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -8,14 +8,13 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose
 import numpy as np
 import pytest
-import rclpy
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
+from ros_graph import call, ros_graph, wait_for
 from trajectory_msgs.msg import JointTrajectory
 
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.nodes.analysis_node import LATCHED, AnalysisNode
 from ffsm_analysis.nodes.planner_node import PlannerNode
 from ffsm_analysis.tracking import TrajectoryTracker
 from ffsm_msgs.msg import BindingConstraint, MlccResult, PayloadSpec
@@ -31,49 +30,8 @@ SCENARIO = 'variant_base_inertia'
 
 @pytest.fixture(scope='module')
 def ros(tmp_path_factory):
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    params = [Parameter('scenario', value=SCENARIO)]
-    root = tmp_path_factory.mktemp('output_root')
-    analysis = AnalysisNode(context=ctx, parameter_overrides=params + [
-        Parameter('output_root', value=str(root))])
-    planner = PlannerNode(context=ctx, parameter_overrides=params)
-    client = rclpy.create_node('ffsm_test_client', context=ctx)
-    executor = MultiThreadedExecutor(num_threads=4, context=ctx)
-    for n in (analysis, planner, client):
-        executor.add_node(n)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
-    yield {'ctx': ctx, 'client': client, 'planner': planner, 'output_root': root}
-    executor.shutdown()
-    for n in (analysis, planner, client):
-        n.destroy_node()
-    rclpy.shutdown(context=ctx)
-    thread.join(timeout=5)
-
-
-def call(ros, srv_type, name, request, timeout=60.0):
-    cli = ros['client'].create_client(srv_type, name)
-    assert cli.wait_for_service(timeout_sec=10.0), f'{name} not available'
-    future = cli.call_async(request)
-    deadline = time.monotonic() + timeout
-    while not future.done():
-        assert time.monotonic() < deadline, f'{name} timed out'
-        time.sleep(0.005)
-    return future.result()
-
-
-def wait_for(ros, msg_type, topic, predicate=lambda m: True, timeout=20.0):
-    got = []
-    sub = ros['client'].create_subscription(msg_type, topic,
-                                            lambda m: got.append(m) if predicate(m) else None,
-                                            LATCHED)
-    deadline = time.monotonic() + timeout
-    while not got and time.monotonic() < deadline:
-        time.sleep(0.01)
-    ros['client'].destroy_subscription(sub)
-    assert got, f'no message on {topic}'
-    return got[-1]
+    with ros_graph(SCENARIO, tmp_path_factory.mktemp('output_root')) as graph:
+        yield graph
 
 
 def test_mlcc_service_matches_core_and_is_published(ros):
