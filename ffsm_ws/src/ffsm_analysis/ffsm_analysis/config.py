@@ -142,6 +142,28 @@ def parse_payload(section: dict) -> Payload:
         coefficients=tuple(coeffs.get(k, [0.0, 1.0]) for k in 'xyz'))
 
 
+@dataclass(frozen=True)
+class ScenarioSource:
+    """Picklable recipe of a scenario: name or path, plus the operator's model overrides.
+
+    What worker processes (process pools, dask) receive instead of a Scenario object: each
+    builds its own copy once (:func:`ffsm_analysis.parallel.cached_scenario`), so a
+    ``robot_description`` or ``end_effector_frame`` given to a node reaches every worker.
+    """
+
+    scenario: str
+    robot_description: str = ''
+    end_effector_frame: str = ''
+
+    def load(self) -> Scenario:
+        """Build the scenario (:func:`load_scenario`)."""
+        return load_scenario(self.scenario, self.robot_description, self.end_effector_frame)
+
+    def __str__(self) -> str:
+        extra = [k for k in ('robot_description', 'end_effector_frame') if getattr(self, k)]
+        return self.scenario + (f" (+ {', '.join(extra)})" if extra else '')
+
+
 @dataclass
 class Scenario:
     """Everything a default request needs: the system and the task/payload/limit defaults."""

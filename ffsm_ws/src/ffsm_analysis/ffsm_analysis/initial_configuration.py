@@ -251,4 +251,4 @@ def optimize_initial_configuration(
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
         generations_done=pr.generations_done, canceled=pr.canceled, minimize=bool(minimize),
         fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
-        settings=st, scenario=key)
+        settings=st, scenario=str(key))

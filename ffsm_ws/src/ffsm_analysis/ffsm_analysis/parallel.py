@@ -29,8 +29,17 @@ from typing import Any
 START_METHODS = ('spawn', 'forkserver', 'fork')
 
 
-def scenario_key(scenario: str | os.PathLike) -> str:
-    """Cache key of a scenario: an existing file as an absolute path, else the name."""
+def scenario_key(scenario: Any) -> Any:
+    """Cache key of a scenario: an existing file as an absolute path, else the name.
+
+    A :class:`~ffsm_analysis.config.ScenarioSource` with model overrides stays a source (its
+    scenario path normalized); one without overrides becomes the plain key.
+    """
+    if hasattr(scenario, 'robot_description'):
+        inner = scenario_key(scenario.scenario)
+        if not (scenario.robot_description or scenario.end_effector_frame):
+            return inner
+        return type(scenario)(inner, scenario.robot_description, scenario.end_effector_frame)
     p = Path(scenario)
     return str(p.resolve()) if p.is_file() else str(scenario)
 
@@ -38,10 +47,11 @@ def scenario_key(scenario: str | os.PathLike) -> str:
 _LOCAL = threading.local()
 
 
-def cached_scenario(scenario: str) -> Any:
+def cached_scenario(scenario: Any) -> Any:
     """This thread's own :class:`~ffsm_analysis.config.Scenario` for ``scenario`` (built once).
 
-    Per thread, not only per process: pinocchio data is mutable, so concurrent optimizations in
+    ``scenario`` is a name/path or a :class:`~ffsm_analysis.config.ScenarioSource`.  Per
+    thread, not only per process: pinocchio data is mutable, so concurrent optimizations in
     one process (a multi-threaded ROS 2 node, a dask worker with several threads) must not share
     a model/data pair.
     """
@@ -49,13 +59,16 @@ def cached_scenario(scenario: str) -> Any:
     if cache is None:
         cache = _LOCAL.scenarios = {}
     if scenario not in cache:
-        from .config import load_scenario
+        if hasattr(scenario, 'load'):
+            cache[scenario] = scenario.load()
+        else:
+            from .config import load_scenario
 
-        cache[scenario] = load_scenario(scenario)
+            cache[scenario] = load_scenario(scenario)
     return cache[scenario]
 
 
-def warm_scenario(scenario: str | None) -> None:
+def warm_scenario(scenario: Any) -> None:
     """Worker initializer: build the scenario before the first task."""
     if scenario:
         cached_scenario(scenario)

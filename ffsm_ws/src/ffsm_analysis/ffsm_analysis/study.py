@@ -111,7 +111,7 @@ def _factor(value: float, name: str) -> float:
 
 def _scenario(scenario: Any) -> Any:
     """A Scenario object, or this thread's cached copy of a scenario name/path."""
-    if isinstance(scenario, (str, os.PathLike)):
+    if isinstance(scenario, (str, os.PathLike)) or hasattr(scenario, 'load'):
         return cached_scenario(scenario_key(scenario))
     if not hasattr(scenario, 'system') or not hasattr(scenario, 'task'):
         raise ValueError(f'scenario: expected a Scenario or a scenario name, got {scenario!r}')
@@ -400,7 +400,7 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     allowable = allowable_range([feasible_intervals(lam, masks.any(axis=0))]
                                 + [r['feasible_set'] for r in solved]) if solved else []
     return SweepResult(
-        scenario=key, seed=seed, n_requested=n, lambdas=lam, configurations=solved,
+        scenario=str(key), seed=seed, n_requested=n, lambdas=lam, configurations=solved,
         ik_failures=len(failed), failed_indices=failed,
         attainable=cluster_values(competent, cluster_gap), allowable=allowable,
         cluster_gap=float(cluster_gap), done=len(results), canceled=canceled,

@@ -17,11 +17,16 @@ from ffsm_analysis.nodes.planner_node import PlannerNode
 
 @contextmanager
 def ros_graph(scenario: str, output_root: Any, namespace: str = 'ffsm',
-              **analysis_params: Any):
-    """Analysis and planner nodes on their own context; yields a dict of handles."""
+              shared: dict[str, Any] | None = None, **analysis_params: Any):
+    """Analysis and planner nodes on their own context; yields a dict of handles.
+
+    ``shared`` parameters go to both nodes (as the launch file does), the others to the
+    analysis node only.
+    """
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
-    params = [Parameter('scenario', value=scenario)]
+    params = [Parameter('scenario', value=scenario)] + [
+        Parameter(k, value=v) for k, v in (shared or {}).items()]
     extra = [Parameter(k, value=v) for k, v in analysis_params.items()]
     analysis = AnalysisNode(context=ctx, namespace=namespace, parameter_overrides=params + [
         Parameter('output_root', value=str(output_root))] + extra)

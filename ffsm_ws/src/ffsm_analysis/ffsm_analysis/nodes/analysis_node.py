@@ -45,7 +45,7 @@ from ffsm_msgs.srv import (
 )
 
 from ..bounds import RequestBounds
-from ..config import load_scenario
+from ..config import ScenarioSource, load_scenario
 from ..ik import solve_initial_configuration
 from ..initial_configuration import optimize_initial_configuration
 from ..mlcc import check_feasibility, evaluate_mlcc
@@ -96,6 +96,8 @@ class AnalysisNode(Node):
         name = self.get_parameter('scenario').value
         urdf = self.get_parameter('robot_description').value
         ee = str(self.get_parameter('end_effector_frame').value)
+        # What optimization and sweep workers build their own copy of the system from.
+        self.source = ScenarioSource(str(name), str(urdf), ee)
         self.compute_scenario = load_scenario(name, urdf, ee)
         self.ik_scenario = load_scenario(name, urdf, ee)
         for note in self.compute_scenario.notes:
@@ -276,16 +278,11 @@ class AnalysisNode(Node):
                 error_msg='an initial-configuration optimization is already running')
         try:
             sc = self.compute_scenario
-            if self.get_parameter('robot_description').value or self.get_parameter(
-                    'end_effector_frame').value:
-                raise cv.RequestError('robot_description: the optimization workers load the '
-                                      'scenario model file; a robot_description override is '
-                                      'not supported for it')
             overrides = cv.job_overrides(request, sc, self.bounds)
             settings, bounds, workers = cv.pso_from_msgs(request.pso, sc, self.bounds)
             workers = workers or self.bounds.max_workers
             minimize = settings.pop('minimize', False)
-            scenario = self.get_parameter('scenario').value
+            scenario = self.source
             total = int(settings.get('generations', sc.pso.get('generations', 100)))
 
             def progress(generation: int, best: float, evaluations: int, _elapsed: float) -> bool:
@@ -349,9 +346,6 @@ class AnalysisNode(Node):
         try:
             goal = goal_handle.request
             sc = self.compute_scenario
-            if self.get_parameter('robot_description').value or self.get_parameter(
-                    'end_effector_frame').value:
-                raise cv.RequestError('robot_description: sweeps load the scenario model file')
             overrides = cv.job_overrides(goal, sc, self.bounds)
             n = self.bounds.count(int(goal.configurations) or 20, 'configurations',
                                   'max_configurations')
@@ -366,7 +360,7 @@ class AnalysisNode(Node):
                     configurations_done=done, configurations_total=total,
                     elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
 
-            scenario = self.get_parameter('scenario').value
+            scenario = self.source
             executor = make_executor(self.bounds.max_workers, self.dask_address,
                                      scenario=scenario)
             try:

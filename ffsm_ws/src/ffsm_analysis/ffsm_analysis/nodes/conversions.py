@@ -228,7 +228,8 @@ def job_overrides(request: Any, scenario: Scenario,
     """Worker ``task_overrides`` of optimizations and sweeps: task, x_e_ini, payload, limits."""
     out = optimization_overrides(request.task, scenario, bounds)
     out['payload'] = payload_from_msgs(request.payload, scenario, bounds)
-    out['limits'] = limits_from_msgs(request.limits, scenario)
+    out['limits'] = require_bounded(limits_from_msgs(request.limits, scenario),
+                                    scenario.system.joint_names)
     out['search'] = search_from_msgs(request.search, scenario, bounds)
     return out
 
