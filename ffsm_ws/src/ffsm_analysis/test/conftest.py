@@ -13,6 +13,17 @@ os.environ.setdefault('FFSM_TEST_DOMAIN_ID', str(random.randint(20, 101)))
 os.environ['ROS_DOMAIN_ID'] = os.environ['FFSM_TEST_DOMAIN_ID']
 
 
+def separate_domain_env(offset: int = 1) -> dict[str, str]:
+    """Environment for tests that launch node processes: a DDS domain of their own.
+
+    The in-process graphs of the other test modules live in this session's domain; a launched
+    graph next to them would see their (possibly lingering) servers under the same names.
+    """
+    own = int(os.environ['ROS_DOMAIN_ID'])
+    domain = 20 + (own - 20 + 41 * offset) % 82          # stays in 20..101, never == own
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
+
+
 YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import shutil
 import subprocess
 
+from conftest import separate_domain_env
 import pytest
 
 LAUNCH_TEST = shutil.which('launch_test')
@@ -22,7 +23,8 @@ HERE = Path(__file__).resolve().parent
 def test_launch_file(name, tmp_path):
     xml = tmp_path / 'launch_test.xml'
     p = subprocess.run([LAUNCH_TEST, str(HERE / 'launch_tests' / name), f'--junit-xml={xml}'],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                       env=separate_domain_env(2))
     out = p.stdout + p.stderr
     print(out[-6000:])
     assert p.returncode == 0, out[-6000:]

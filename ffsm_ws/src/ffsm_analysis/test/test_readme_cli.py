@@ -19,9 +19,11 @@ import signal
 import subprocess
 import time
 
+from conftest import separate_domain_env
 import pytest
 
 README = Path(__file__).resolve().parents[4] / 'README.md'
+ENV = separate_domain_env(1)      # the launched graph and the CLI: a domain of their own
 ROS2 = shutil.which('ros2')
 SUBSTITUTIONS = [(r'particles: \d+', 'particles: 4'), (r'generations: \d+', 'generations: 2'),
                  (r'configurations: \d+', 'configurations: 3'),
@@ -108,7 +110,7 @@ def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 3) -> str:
     for attempt in range(attempts):
         try:
             p = subprocess.run(['bash', '-c', cmd], cwd=cwd, capture_output=True, text=True,
-                               timeout=timeout, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+                               timeout=timeout, env=ENV)
             # The CLI daemon's graph cache can lag behind discovery (kit README, known
             # limits): 'does not appear to be published yet' -> retry after a moment.
             if p.returncode != 0 and 'Could not determine the type' in p.stderr and (
@@ -136,7 +138,7 @@ def test_readme_commands_against_launch(tmp_path):
     cmds = readme_commands(README.read_text())
     launch = next(c for c in cmds if c.startswith('ros2 launch '))
     log = (tmp_path / 'launch.log').open('w')
-    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    env = ENV
     proc = subprocess.Popen(['bash', '-c', f'exec {launch}'], cwd=tmp_path, stdout=log,
                             stderr=subprocess.STDOUT, env=env, start_new_session=True,
                             preexec_fn=_default_sigint)
@@ -159,7 +161,7 @@ def test_readme_commands_against_launch(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             rc = proc.wait()
         log.close()
-        subprocess.run(['ros2', 'daemon', 'stop'], capture_output=True, timeout=30)
+        subprocess.run(['ros2', 'daemon', 'stop'], capture_output=True, timeout=30, env=ENV)
     text = (tmp_path / 'launch.log').read_text()
     assert rc == 0, text[-3000:]
     for node in ('analysis_node-1', 'planner_node-2'):
