@@ -18,7 +18,14 @@ import yaml
 from .constraints import ConstraintLimits
 from .free_floating import FreeFloatingManipulator
 from .mlcc import SearchSettings
-from .model import PLACEHOLDER_RATE_EFFORT, ModelError, build_model, load_description, load_urdf
+from .model import (
+    PLACEHOLDER_RATE_EFFORT,
+    ModelError,
+    build_model,
+    inertia_tensor,
+    load_description,
+    load_urdf,
+)
 from .payload import Payload
 from .poses import pose_from_vector
 from .tracking import TrackingMode, TrackingTask
@@ -266,6 +273,28 @@ def build_system(model_section: dict, base_dir: Path | None = None,
     return FreeFloatingManipulator(build_model(desc)), str(p)
 
 
+def apply_base_override(system: FreeFloatingManipulator, spec: Any) -> None:
+    """Spacecraft mass properties from the scenario key ``model.base`` (Section 2's base).
+
+    ``{mass, com, inertia}``, each optional (the model's root link keeps what is not given);
+    the inertia is about the base CoM in the base frame, as a 3x3 list or ixx/iyy/izz/... keys.
+    """
+    if spec is None:
+        return
+    if not isinstance(spec, dict) or not set(spec) <= {'mass', 'com', 'inertia'}:
+        raise ModelError('model.base: expected a mapping with mass, com and/or inertia')
+    cur = system.model.inertias[1]
+    mass = float(spec.get('mass', cur.mass))
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise ModelError(f'model.base.mass: must be finite and > 0 kg, got {mass}')
+    com = np.asarray(spec.get('com', cur.lever), dtype=float)
+    if com.shape != (3,) or not np.all(np.isfinite(com)):
+        raise ModelError('model.base.com: expected 3 finite numbers (m)')
+    inertia = (inertia_tensor(spec['inertia'], 'model.base.inertia') if 'inertia' in spec
+               else cur.inertia)
+    system.model.inertias[1] = pin.Inertia(mass, com, inertia)
+
+
 def load_scenario(path: str | Path = 'paper', robot_description: str = '',
                   end_effector_frame: str = '') -> Scenario:
     """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``).
@@ -288,6 +317,7 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
     else:
         system, model_file = build_system(model_section, Path(cfg['_path']).parent,
                                           end_effector_frame, notes)
+    apply_base_override(system, model_section.get('base'))
     n = system.n
     named = {k: np.radians(np.asarray(v, dtype=float))
              for k, v in (cfg.get('named_configurations_deg') or {}).items()}

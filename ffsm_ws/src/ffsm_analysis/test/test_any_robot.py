@@ -9,7 +9,6 @@ request.
 
 import math
 from pathlib import Path
-import re
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Vector3
@@ -38,20 +37,10 @@ DT = Duration(sec=1)
 
 
 def third_party_urdf() -> str:
-    text = URDF.read_text()
-    names = re.findall(r'<joint name="([^"]+)" type="(?:revolute|continuous)"', text)
-    for i, name in enumerate(names, 1):
-        text = text.replace(f'"{name}"', f'"Joint_{i}"')
-    text = re.sub(r'lower="[^"]*" upper="[^"]*"', 'lower="-1e9" upper="1e9"', text)
-    text = re.sub(r'velocity="[^"]*" effort="[^"]*"', 'velocity="1e9" effort="1e9"', text)
-    text = text.replace('gripper_tcp', 'EE_Link')
-    text = text.replace('<mass value="480"/>', '<mass value="1600"/>').replace(
-        'ixx="95" ixy="0" ixz="0" iyy="110" iyz="0" izz="80"',
-        'ixx="320" ixy="0" ixz="0" iyy="370" iyz="0" izz="270"')
-    camera = ('  <joint name="camera_mount" type="fixed">\n    <parent link="base_link"/>\n'
-              '    <child link="camera_link"/>\n    <origin xyz="0 0.5 0.5" rpy="0 0 0"/>\n'
-              '  </joint>\n  <link name="camera_link"/>\n</robot>')
-    return text.replace('</robot>', camera)
+    """The shipped example ``models/chaser_6dof_thirdparty.urdf`` (the arm of smallsat_6dof)."""
+    text = (URDF.parent / 'chaser_6dof_thirdparty.urdf').read_text()
+    assert text.count('velocity="1e9" effort="1e9"') == 6 and 'EE_Link' in text
+    return text
 
 
 def _task(req, configuration='A'):

@@ -60,14 +60,17 @@ def readme_commands(text: str) -> list[str]:
 def test_readme_commands_found():
     cmds = readme_commands(README.read_text())
     launches = [c for c in cmds if c.startswith('ros2 launch ')]
-    assert launches == ['ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia']
+    assert launches[0] == 'ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia'
+    assert len(launches) == 2 and 'namespace:=mine' in launches[1]     # "Analyze your own robot"
     assert len(cmds) >= 12, cmds
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
     """What each README command must answer (besides exit status 0)."""
     assert 'error_code=0' in out or 'error_code: 0' in out or 'echo' in cmd, out[-2000:]
-    if '/ffsm/evaluate_mlcc' in cmd:
+    if '/mine/evaluate_mlcc' in cmd:
+        assert 'competent=True' in out and 'payload_mass=134.5' in out, out[-2000:]
+    elif '/ffsm/evaluate_mlcc' in cmd:
         assert 'competent=True' in out, out[-2000:]
         lam = float(re.search(r'lambda_max=([-0-9.e]+)', out).group(1))
         assert lam > 0.1, out[-2000:]
@@ -134,9 +137,22 @@ def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_readme_commands_against_launch(tmp_path):
-    cmds = readme_commands(README.read_text())
-    launch = next(c for c in cmds if c.startswith('ros2 launch '))
+def segments(cmds: list[str]) -> list[tuple[str, list[str]]]:
+    """Each ``ros2 launch`` line with the commands that follow it (until the next launch)."""
+    out: list[tuple[str, list[str]]] = []
+    for cmd in cmds:
+        if cmd.startswith('ros2 launch '):
+            out.append((cmd, []))
+        else:
+            assert out, f'{cmd!r} comes before any launch line'
+            out[-1][1].append(cmd)
+    return out
+
+
+@pytest.mark.parametrize('index,scenario', [(0, 'variant_base_inertia'), (1, 'smallsat_6dof')],
+                         ids=['variant', 'own_robot'])
+def test_readme_commands_against_launch(tmp_path, index, scenario):
+    launch, cmds = segments(readme_commands(README.read_text()))[index]
     log = (tmp_path / 'launch.log').open('w')
     env = ENV
     proc = subprocess.Popen(['bash', '-c', f'exec {launch}'], cwd=tmp_path, stdout=log,
@@ -145,8 +161,6 @@ def test_readme_commands_against_launch(tmp_path):
     try:
         ran = []
         for cmd in cmds:
-            if cmd.startswith('ros2 launch '):
-                continue
             t0 = time.monotonic()
             out = _run(cmd, tmp_path, timeout=150)
             _expect(cmd, out, tmp_path)
@@ -166,4 +180,4 @@ def test_readme_commands_against_launch(tmp_path):
     assert rc == 0, text[-3000:]
     for node in ('analysis_node-1', 'planner_node-2'):
         assert re.search(rf'\[{node}\]: process has finished cleanly', text), text[-3000:]
-    assert "scenario 'variant_base_inertia'" in text
+    assert f"scenario '{scenario}'" in text

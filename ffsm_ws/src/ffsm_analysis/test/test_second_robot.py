@@ -86,3 +86,37 @@ def test_placeholder_limits_are_unbounded_with_a_note():
         'lower="-2.9670597283903604" upper="2.9670597283903604"', 'lower="-1e9" upper="1e9"', 1)
     um = load_urdf(text, 'gripper_tcp')
     assert um.unbounded[1] and any('placeholder' in n for n in um.notes)
+
+
+def test_base_override_is_the_labelled_variant(tmp_path):
+    """``model.base`` overrides the spacecraft: inertia x100 by value == the variant scenario."""
+    from ffsm_analysis.config import share_dir
+
+    paper = share_dir() / 'config' / 'paper.yaml'
+    (tmp_path / 'stiff.yaml').write_text(
+        f'inherit: {paper}\nmodel:\n  file: paper_7dof.yaml\n  base:\n'
+        '    inertia: {ixx: 7.5e6, iyy: 7.5e6, izz: 7.5e6}\n')
+    stiff, variant = load_scenario(tmp_path / 'stiff.yaml'), load_scenario('variant_base_inertia')
+    a, b = stiff.system.model.inertias[1], variant.system.model.inertias[1]
+    assert a.mass == b.mass == 7.5e4 and np.allclose(a.inertia, b.inertia)
+    res = [evaluate_mlcc(TrajectoryTracker(s.system, s.task(s.configuration('B'), dt=1.0),
+                                           s.limits), s.payload, s.search).lambda_max
+           for s in (stiff, variant)]
+    assert res[0] == res[1] > 0.0
+    (tmp_path / 'bad.yaml').write_text(f'inherit: {paper}\nmodel:\n  base:\n    mass: -1\n')
+    with pytest.raises(ModelError, match='model.base.mass'):
+        load_scenario(tmp_path / 'bad.yaml')
+
+
+def test_relative_model_file_resolves_against_the_scenario_folder(tmp_path):
+    (tmp_path / 'robots').mkdir()
+    (tmp_path / 'robots' / 'arm.urdf').write_text(URDF.read_text())
+    src = (Path(__file__).resolve().parents[1] / 'config' / 'smallsat_6dof.yaml').read_text()
+    (tmp_path / 'mine.yaml').write_text(src.replace('../models/smallsat_6dof.urdf',
+                                                    'robots/arm.urdf'))
+    sc = load_scenario(tmp_path / 'mine.yaml')
+    assert sc.model_file == str(tmp_path / 'robots' / 'arm.urdf')
+    (tmp_path / 'missing.yaml').write_text(src.replace('../models/smallsat_6dof.urdf',
+                                                       'robots/none.urdf'))
+    with pytest.raises(ModelError, match='model.file'):
+        load_scenario(tmp_path / 'missing.yaml')
