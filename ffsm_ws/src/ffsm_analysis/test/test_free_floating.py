@@ -24,24 +24,44 @@ def random_base(rng):
     return pin.SE3(Rotation.random(random_state=rng).as_matrix(), rng.uniform(-2.0, 2.0, 3))
 
 
+@pytest.fixture(scope='module', params=['paper', 'smallsat_6dof'])
+def system(request, desc):
+    """Every law below on the paper's arm and on the second robot (URDF, continuous joints)."""
+    if request.param == 'paper':
+        return FreeFloatingManipulator(build_model(desc))
+    from ffsm_analysis.config import load_scenario
+
+    return load_scenario(request.param).system
+
+
+@pytest.fixture(scope='module')
+def q_a(system):
+    """Configuration A of the robot under test."""
+    if system.n == 7:
+        return Q_A
+    from ffsm_analysis.config import load_scenario
+
+    return load_scenario('smallsat_6dof').configuration('A')
+
+
 @pytest.fixture()
 def states(system):
     """Random configurations (random base pose) with joint rates and accelerations."""
     rng = np.random.default_rng(7)
     out = []
     for _ in range(5):
-        q = system.configuration(rng.uniform(-math.pi, math.pi, 7), random_base(rng))
-        out.append((q, rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.05, 0.05, 7)))
+        q = system.configuration(rng.uniform(-math.pi, math.pi, system.n), random_base(rng))
+        out.append((q, rng.uniform(-0.1, 0.1, system.n), rng.uniform(-0.05, 0.05, system.n)))
     return out
 
 
-def test_configuration_layout(system):
+def test_configuration_layout(system, q_a):
     base = pin.SE3(Rotation.from_euler('z', 0.3).as_matrix(), np.array([1.0, 2.0, 3.0]))
-    q = system.configuration(Q_A, base)
-    assert q.shape == (14,)
+    q = system.configuration(q_a, base)
+    assert q.shape == (7 + system.n,)
     np.testing.assert_allclose(q[:3], [1.0, 2.0, 3.0])
     np.testing.assert_allclose(q[3:7], Rotation.from_euler('z', 0.3).as_quat())  # x, y, z, w
-    np.testing.assert_allclose(q[7:], Q_A)
+    np.testing.assert_allclose(q[7:], q_a)
 
 
 # --- momentum conservation ----------------------------------------------------------------------
@@ -64,10 +84,10 @@ def test_prescribed_momentum_velocity(system, states):
         np.testing.assert_allclose(system.centroidal_momentum(q, v), h0, rtol=1e-9, atol=1e-9)
 
 
-def test_center_of_mass_fixed_along_momentum_free_motion(system):
+def test_center_of_mass_fixed_along_momentum_free_motion(system, q_a):
     """Kinematic simulation (midpoint rule) of 1 s: the system CoM stays put, the EE moves."""
-    q = system.configuration(Q_A)
-    qd = np.array([0.05, -0.04, 0.06, -0.05, 0.04, 0.05, -0.06])
+    q = system.configuration(q_a)
+    qd = np.array([0.05, -0.04, 0.06, -0.05, 0.04, 0.05, -0.06])[:system.n]
     com0 = system.center_of_mass(q)
     ee0 = system.ee_pose(q).translation
     dt = 0.01
@@ -76,7 +96,7 @@ def test_center_of_mass_fixed_along_momentum_free_motion(system):
         q = pin.integrate(system.model, q, system.velocity(q_mid, qd) * dt)
     assert np.linalg.norm(system.center_of_mass(q) - com0) < 1e-6
     assert np.linalg.norm(system.ee_pose(q).translation - ee0) > 0.05
-    np.testing.assert_allclose(q[7:], Q_A + qd, atol=1e-12)
+    np.testing.assert_allclose(q[7:], q_a + qd, atol=1e-12)
     # the base did move (reaction): otherwise the test would be vacuous
     assert np.linalg.norm(q[:3]) > 1e-4
 
@@ -138,12 +158,14 @@ def _rk4_step(system, q, v, tau, dt):
     return q_next, v_next
 
 
-def test_internal_torques_keep_momentum_zero(system):
+def test_internal_torques_keep_momentum_zero(system, q_a):
     """ABA with joint torques only (no base wrench): the base follows J_bm qdot."""
-    q = system.configuration(Q_A, random_base(np.random.default_rng(3)))
-    qd0 = np.array([0.02, -0.01, 0.03, 0.01, -0.02, 0.02, 0.01])
+    q = system.configuration(q_a, random_base(np.random.default_rng(3)))
+    qd0 = np.array([0.02, -0.01, 0.03, 0.01, -0.02, 0.02, 0.01])[:system.n]
     v = system.velocity(q, qd0)
-    tau = np.array([200.0, -150.0, 100.0, -80.0, 50.0, -40.0, 30.0])
+    # Joint torques that accelerate the arm by ~1-10 rad/s^2 whatever its size.
+    acc = np.array([10.0, -7.5, 5.0, -4.0, 2.5, -2.0, 1.5])[:system.n]
+    tau = system.mass_matrix(q)[6:, 6:] @ acc
     dt = 1e-3
     for _ in range(10):
         q, v = _rk4_step(system, q, v, tau, dt)
@@ -201,11 +223,11 @@ def test_base_reaction_newton_third_law(system, states):
                                    atol=1e-10 * np.linalg.norm(reaction[:3]))
 
 
-def test_base_reaction_is_minus_arm_momentum_rate(system):
+def test_base_reaction_is_minus_arm_momentum_rate(system, q_a):
     """Total momentum is conserved, so the arm's linear momentum rate is minus the reaction."""
-    q = system.configuration(Q_A)
-    qd = np.array([0.03, -0.02, 0.04, 0.01, -0.03, 0.02, 0.05])
-    qdd = np.array([0.01, 0.02, -0.01, 0.015, -0.02, 0.01, -0.01])
+    q = system.configuration(q_a)
+    qd = np.array([0.03, -0.02, 0.04, 0.01, -0.03, 0.02, 0.05])[:system.n]
+    qdd = np.array([0.01, 0.02, -0.01, 0.015, -0.02, 0.01, -0.01])[:system.n]
     v = system.velocity(q, qd)
     _, a_b = system.inverse_dynamics(q, v, qdd)
     a = np.r_[a_b, qdd]
@@ -252,7 +274,7 @@ def test_fixed_base_limit(desc):
         assert rel_err(tau, pin.rnea(fixed, fdata, q_m, qd, qdd)) < 1e-5
 
 
-def test_light_base_differs_from_fixed_base(system):
+def test_light_base_differs_from_fixed_base(system, q_a):
     """Control for the limit test: with the paper's base J* is measurably not J_m."""
-    g = system.generalized_jacobian(system.configuration(Q_A))
+    g = system.generalized_jacobian(system.configuration(q_a))
     assert rel_err(g.j_star, g.j_m) > 1e-4
