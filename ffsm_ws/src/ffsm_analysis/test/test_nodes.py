@@ -360,7 +360,7 @@ def test_planner_playback_publishes_joint_states(ros):
 
     ctx = ros['ctx']
     planner = PlannerNode(context=ctx, namespace='ffsm_playback', parameter_overrides=[
-        Parameter('scenario', value=SCENARIO), Parameter('playback_rate', value=100.0)])
+        Parameter('scenario', value=SCENARIO), Parameter('playback_rate', value=20.0)])
     executor = MultiThreadedExecutor(num_threads=2, context=ctx)
     executor.add_node(planner)
     thread = threading.Thread(target=executor.spin, daemon=True)
@@ -368,7 +368,7 @@ def test_planner_playback_publishes_joint_states(ros):
     try:
         states = []
         ros['client'].create_subscription(JointState, '/ffsm_playback/joint_states',
-                                          states.append, 10)
+                                          states.append, 100)
         req = PlanMotion.Request(payload_lambda=0.1, publish=True)
         req.task.named_configuration = 'A'
         req.task.control_period = Duration(sec=1)
