@@ -35,16 +35,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .ik import IkResult, solve_initial_configuration
+from .ik import IkResult
 from .mlcc import MlccResult, evaluate_mlcc
 from .parallel import Executor, SerialExecutor, cached_scenario, scenario_key
-from .poses import pose_from_vector
+from .problem import Problem
 from .pso import PsoSettings, check_bounds, particle_swarm
 from .tracking import TrajectoryTracker
 
 INCOMPETENT_MINIMIZE = 2.0
 IK_FAILURE = math.inf
-POSE_KEYS = ('ee_pose_ini', 'ee_pose_des', 'base_pose_ini')
 
 # callback(generation, best lambda_max so far (nan: none valid yet), evaluations, elapsed) -> stop?
 ProgressCallback = Callable[[int, float, int, float], Any]
@@ -75,58 +74,25 @@ def lambda_of_fitness(f: float, minimize: bool) -> float:
     return -float(f) + 0.0 if math.isfinite(f) else math.nan
 
 
-PROBLEM_KEYS = ('payload', 'limits', 'search')
-
-
-def problem_of(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, Any]:
-    """Payload, limits and search settings: the scenario's unless overridden."""
-    o = overrides or {}
-    return (o.get('payload') or sc.payload, o.get('limits') or sc.limits,
-            o.get('search') or sc.search)
-
-
-def _split_overrides(sc: Any, overrides: Mapping[str, Any] | None) -> tuple[Any, Any, dict]:
-    """IK target x_e_ini, base pose and TrackingTask keyword overrides (pose vectors allowed).
-
-    The keys ``payload``, ``limits`` and ``search`` (core objects) are not task fields; they
-    replace the scenario's payload, constraint limits and search settings.
-    """
-    kw = {k: v for k, v in (overrides or {}).items() if k not in PROBLEM_KEYS}
-    for key in POSE_KEYS:
-        if key in kw and not hasattr(kw[key], 'homogeneous'):
-            kw[key] = pose_from_vector(kw[key])
-    target = kw.pop('ee_pose_ini', sc.ee_pose_ini)
-    base = kw.get('base_pose_ini', sc.base_pose_ini)
-    return target, base, kw
-
-
 def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | None = None
                ) -> tuple[IkResult, TrajectoryTracker | None]:
     """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini."""
-    target, base, kw = _split_overrides(sc, task_overrides)
-    ik = solve_initial_configuration(
-        sc.system, target, np.asarray(q_r, dtype=float), base=base,
-        tolerance=float(sc.ik.get('tolerance', 1e-3)),
-        max_iterations=int(sc.ik.get('max_iterations', 100)))
-    if not ik.success:
-        return ik, None
-    return ik, TrajectoryTracker(sc.system, sc.task(ik.q, **kw),
-                                 problem_of(sc, task_overrides)[1])
+    return Problem.from_overrides(sc, task_overrides).solve_seed(q_r)
 
 
-def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
+def evaluate_seed(problem: Problem | Any, minimize: bool, q_r: np.ndarray,
                   task_overrides: Mapping[str, Any] | None = None) -> SeedEvaluation:
-    """Fitness of seed q_r on this process's copy of ``scenario`` (Step 2 of Section 4).
+    """Fitness of seed q_r on this process's copy of the problem's system (Section 4, Step 2).
 
-    Top-level and picklable, for process pools and dask workers; ``task_overrides`` are
-    :class:`~ffsm_analysis.tracking.TrackingTask` fields (``total_time``, ``dt``, ...) plus
-    ``ee_pose_ini`` (IK target), pose vectors allowed.
+    Top-level and picklable, for process pools and dask workers.  ``problem`` is a
+    :class:`~ffsm_analysis.problem.Problem`, or a scenario name/source with ``task_overrides``.
     """
-    sc = cached_scenario(scenario)
-    ik, tracker = solve_seed(sc, q_r, task_overrides)
+    if not isinstance(problem, Problem):
+        problem = Problem.from_overrides(problem, task_overrides)
+    ik, tracker = problem.solve_seed(q_r)
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
-    payload, _, search = problem_of(sc, task_overrides)
+    payload, _, search = problem.resolved()
     res = evaluate_mlcc(tracker, payload, search, complete_motion=False)
     return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
                           float(res.lambda_max), True, int(res.evaluations))
@@ -134,14 +100,18 @@ def evaluate_seed(scenario: str, minimize: bool, q_r: np.ndarray,
 
 @dataclass
 class SeedFitness:
-    """Picklable ``q_r -> SeedEvaluation`` bound to a scenario, direction and task overrides."""
+    """Picklable ``q_r -> SeedEvaluation`` bound to a problem (or scenario + overrides)."""
 
-    scenario: str
+    problem: Any
     minimize: bool = False
     task_overrides: dict[str, Any] | None = None
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.problem, Problem):
+            self.problem = Problem.from_overrides(self.problem, self.task_overrides)
+
     def __call__(self, q_r: np.ndarray) -> SeedEvaluation:
-        return evaluate_seed(self.scenario, self.minimize, q_r, self.task_overrides)
+        return evaluate_seed(self.problem, self.minimize, q_r)
 
 
 @dataclass
@@ -197,13 +167,8 @@ def optimize_initial_configuration(
     lo, hi = check_bounds(lo, hi)
     if lo.size != n:
         raise ValueError(f'bounds: expected {n} joint angles, got {lo.size}')
-    overrides = dict(task_overrides or {})
-    _, _, kw = _split_overrides(sc, overrides)
-    try:                                 # reject bad overrides here, not in every worker
-        TrajectoryTracker(sc.system, sc.task(np.zeros(n), **kw), problem_of(sc, overrides)[1])
-    except TypeError as exc:
-        raise ValueError(f'task_overrides: {exc}') from exc
-    fit = SeedFitness(key, bool(minimize), overrides or None)
+    problem = Problem.from_overrides(key, task_overrides).validate()
+    fit = SeedFitness(problem, bool(minimize))
     ex = executor or SerialExecutor()
 
     seen: dict[bytes, SeedEvaluation] = {}
@@ -231,9 +196,9 @@ def optimize_initial_configuration(
 
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
-    payload, _, search = problem_of(sc, overrides)
+    payload, _, search = problem.resolved()
     if pr.generations_done:
-        ik, tracker = solve_seed(sc, pr.x_best, overrides)
+        ik, tracker = problem.solve_seed(pr.x_best)
         mlcc = evaluate_mlcc(tracker, payload, search) if tracker is not None else None
     else:                                # canceled before the first generation was complete
         ik, mlcc = None, None

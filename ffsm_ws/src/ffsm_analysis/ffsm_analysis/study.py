@@ -45,7 +45,6 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from .constraints import ConstraintKind, ConstraintLimits  # noqa: E402
-from .initial_configuration import PROBLEM_KEYS, problem_of, solve_seed  # noqa: E402
 from .intervals import (  # noqa: E402
     Interval,
     add_feasible_point,
@@ -63,14 +62,14 @@ from .parallel import (  # noqa: E402,E501
     make_executor,
     scenario_key,
 )
-from .poses import pose_from_vector, vector_from_pose  # noqa: E402
+from .poses import vector_from_pose  # noqa: E402
+from .problem import Problem  # noqa: E402
 from .tracking import TrackingResult, TrajectoryTracker  # noqa: E402
 
 STATUSES = ('ok', 'infeasible', 'singular')
 RATE_FACTOR = 100.0          # |qdot| above 100 x its limit: near-singular J*
 TORQUE_FACTOR = 1.0e4        # |tau| above 1e4 x its limit: numerically meaningless
 DEFAULT_COEFFICIENTS = tuple(float(k) for k in np.round(np.linspace(0.05, 1.0, 20), 4))
-POSE_KEYS = ('ee_pose_des', 'base_pose_ini')
 CURVE_VALUES = ('phi_b_max', 'tau_max', 'qdot_max', 'joint_angle_margin')
 
 # progress(done items, total items, elapsed s)
@@ -131,22 +130,12 @@ def _q_ini(sc: Any, q_ini: Any) -> np.ndarray:
     return q
 
 
-def _task_kwargs(task_overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """TrackingTask keyword overrides (pose vectors allowed; the IK target is dropped)."""
-    kw = {k: v for k, v in (task_overrides or {}).items() if k not in PROBLEM_KEYS}
-    kw.pop('ee_pose_ini', None)
-    for key in POSE_KEYS:
-        if key in kw and not hasattr(kw[key], 'homogeneous'):
-            kw[key] = pose_from_vector(kw[key])
-    return kw
-
-
 def make_tracker(sc: Any, q_ini: np.ndarray,
                  task_overrides: Mapping[str, Any] | None = None) -> TrajectoryTracker:
     """Tracker of the scenario's task from ``q_ini`` (``ValueError`` on bad overrides)."""
+    problem = Problem.from_overrides(sc, task_overrides)
     try:
-        return TrajectoryTracker(sc.system, sc.task(q_ini, **_task_kwargs(task_overrides)),
-                                 sc.limits)
+        return problem.tracker(q_ini)
     except TypeError as exc:
         raise ValueError(f'task_overrides: {exc}') from exc
 
@@ -239,22 +228,24 @@ def constraint_curves(scenario: Any, q_ini: Any, lambdas: Sequence[float], *,
 
 
 # --- configuration sweep ---------------------------------------------------------------------
-def evaluate_configuration(scenario: str, index: int, q_r: np.ndarray,
+def evaluate_configuration(problem: Problem | Any, index: int, q_r: np.ndarray,
                            lambdas: Sequence[float],
                            task_overrides: Mapping[str, Any] | None = None,
                            rate_factor: float = RATE_FACTOR,
                            torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
-    """IK from seed q_r, MLCC and constraint curves on this worker's copy of ``scenario``.
+    """IK from seed q_r, MLCC and constraint curves on this worker's copy of the system.
 
-    Top-level and picklable (process pools, dask workers).
+    Top-level and picklable (process pools, dask workers); ``problem`` is a
+    :class:`~ffsm_analysis.problem.Problem` or a scenario name/source with ``task_overrides``.
     """
-    sc = cached_scenario(scenario)
-    ik, tracker = solve_seed(sc, q_r, task_overrides)
+    if not isinstance(problem, Problem):
+        problem = Problem.from_overrides(problem, task_overrides)
+    ik, tracker = problem.solve_seed(q_r)
     out: dict[str, Any] = {'index': int(index), 'q_r': np.asarray(q_r, dtype=float).copy(),
                            'ik_ok': tracker is not None, 'ik_message': ik.message}
     if tracker is None:
         return out
-    payload, _, search = problem_of(sc, task_overrides)
+    payload, _, search = problem.resolved()
     m = evaluate_mlcc(tracker, payload, search)
     kind = m.binding[0]
     out.update(
@@ -270,16 +261,16 @@ def evaluate_configuration(scenario: str, index: int, q_r: np.ndarray,
 class ConfigurationJob:
     """Picklable ``(index, q_r) -> evaluate_configuration(...)`` bound to the sweep settings."""
 
-    scenario: str
+    problem: Problem
     lambdas: tuple[float, ...]
-    task_overrides: dict[str, Any] | None = None
     rate_factor: float = RATE_FACTOR
     torque_factor: float = TORQUE_FACTOR
 
     def __call__(self, item: tuple[int, np.ndarray]) -> dict[str, Any]:
         index, q_r = item
-        return evaluate_configuration(self.scenario, index, q_r, self.lambdas,
-                                      self.task_overrides, self.rate_factor, self.torque_factor)
+        return evaluate_configuration(self.problem, index, q_r, self.lambdas,
+                                      rate_factor=self.rate_factor,
+                                      torque_factor=self.torque_factor)
 
 
 @dataclass
@@ -372,9 +363,9 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
         _positive_int(chunk_size, 'chunk_size')
     sc = cached_scenario(key)
     overrides = dict(task_overrides or {})
-    make_tracker(sc, np.zeros(sc.system.n), overrides)   # reject bad overrides here
+    problem = Problem.from_overrides(key, overrides).validate()   # reject bad ones here
     seeds = random_seeds(n, seed, sc.system.q_min, sc.system.q_max)
-    job = ConfigurationJob(key, tuple(float(x) for x in lam), overrides or None, rf, tf)
+    job = ConfigurationJob(problem, tuple(float(x) for x in lam), rf, tf)
     items = [(i, seeds[i]) for i in range(n)]
     results: list[dict[str, Any]] = []
     canceled = False

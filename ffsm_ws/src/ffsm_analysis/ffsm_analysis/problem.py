@@ -1,0 +1,101 @@
+"""One analysis problem: the system's source and every task, payload, limit and search setting.
+
+A :class:`Problem` is what the initial-configuration optimization (Section 4) and the capacity
+sweeps (Section 5) hand to every worker: small and picklable (the system itself is rebuilt once
+per worker process and thread from ``source``, see :func:`ffsm_analysis.parallel.cached_scenario`).
+It is the single place where a mapping of overrides (``task_overrides``: TrackingTask fields,
+``ee_pose_ini`` as the IK target of Eq. 22, and the core objects ``payload``, ``limits``,
+``search``) is split, validated and resolved against the scenario's defaults.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .ik import IkResult, solve_initial_configuration
+from .parallel import cached_scenario, scenario_key
+from .poses import pose_from_vector
+from .tracking import TrajectoryTracker
+
+CORE_KEYS = ('payload', 'limits', 'search')
+POSE_KEYS = ('ee_pose_ini', 'ee_pose_des', 'base_pose_ini')
+
+
+def _pose(value: Any) -> pin.SE3:
+    return value if hasattr(value, 'homogeneous') else pose_from_vector(value)
+
+
+@dataclass
+class Problem:
+    """System source (scenario name/path, ScenarioSource, or an in-process Scenario) + settings.
+
+    ``task``: TrackingTask keyword fields other than ``q_ini`` (poses as pin.SE3);
+    ``ik_target``: x_e_ini of the IK (None: the scenario's); ``payload``/``limits``/``search``:
+    None means the scenario's.
+    """
+
+    source: Any
+    task: dict[str, Any] = field(default_factory=dict)
+    ik_target: pin.SE3 | None = None
+    payload: Any = None
+    limits: Any = None
+    search: Any = None
+
+    @classmethod
+    def from_overrides(cls, source: Any, overrides: Mapping[str, Any] | None = None) -> Problem:
+        """Split a ``task_overrides`` mapping (pose vectors allowed) into a problem."""
+        o = dict(overrides or {})
+        core = {k: o.pop(k, None) for k in CORE_KEYS}
+        for key in POSE_KEYS:
+            if key in o:
+                o[key] = _pose(o[key])
+        target = o.pop('ee_pose_ini', None)
+        src = source if hasattr(source, 'system') else scenario_key(source)
+        return cls(src, o, target, **core)
+
+    # --- resolution against the scenario ----------------------------------------------------
+    def scenario(self) -> Any:
+        """This thread's Scenario for ``source`` (the object itself when given in-process)."""
+        return self.source if hasattr(self.source, 'system') else cached_scenario(self.source)
+
+    def resolved(self) -> tuple[Any, Any, Any]:
+        """Payload, limits and search settings in force."""
+        sc = self.scenario()
+        return (self.payload or sc.payload, self.limits or sc.limits, self.search or sc.search)
+
+    def target(self) -> pin.SE3:
+        """IK target x_e_ini."""
+        return self.ik_target if self.ik_target is not None else self.scenario().ee_pose_ini
+
+    def base_pose(self) -> pin.SE3:
+        """Initial base pose x_b_ini."""
+        return self.task.get('base_pose_ini', self.scenario().base_pose_ini)
+
+    def tracker(self, q_ini: np.ndarray) -> TrajectoryTracker:
+        """Tracker of the task from ``q_ini`` with the limits in force."""
+        sc = self.scenario()
+        return TrajectoryTracker(sc.system, sc.task(np.asarray(q_ini, dtype=float), **self.task),
+                                 self.resolved()[1])
+
+    def validate(self) -> Problem:
+        """Reject bad task fields here rather than in every worker (``ValueError``)."""
+        try:
+            self.tracker(np.clip(np.zeros(self.scenario().system.n), self.scenario().system.q_min,
+                                 self.scenario().system.q_max))
+        except TypeError as exc:
+            raise ValueError(f'task_overrides: {exc}') from exc
+        return self
+
+    def solve_seed(self, q_r: np.ndarray) -> tuple[IkResult, TrajectoryTracker | None]:
+        """IK from seed q_r to x_e_ini (Eq. 22) and, on success, the tracker from q_ini."""
+        sc = self.scenario()
+        ik = solve_initial_configuration(
+            sc.system, self.target(), np.asarray(q_r, dtype=float), base=self.base_pose(),
+            tolerance=float(sc.ik.get('tolerance', 1e-3)),
+            max_iterations=int(sc.ik.get('max_iterations', 100)))
+        return ik, (self.tracker(ik.q) if ik.success else None)
