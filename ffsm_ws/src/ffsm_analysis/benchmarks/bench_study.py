@@ -26,9 +26,10 @@ except ImportError:  # running from the source tree without the workspace source
 import numpy as np  # noqa: E402
 
 from ffsm_analysis.config import load_scenario  # noqa: E402
+from ffsm_analysis.curves import constraint_curves, lambda_grid  # noqa: E402
 from ffsm_analysis.intervals import format_intervals  # noqa: E402
 from ffsm_analysis.parallel import ProcessExecutor, scenario_key  # noqa: E402
-from ffsm_analysis.study import configuration_sweep, constraint_curves, lambda_grid  # noqa: E402
+from ffsm_analysis.sweeps import configuration_sweep  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,26 +13,27 @@ import pytest
 
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.constraints import ConstraintKind
+from ffsm_analysis.curves import (
+    STATUSES,
+    InertiaScaledPayload,
+    classify_run,
+    constraint_curves,
+    inertia_sensitivity,
+    lambda_grid,
+)
+from ffsm_analysis.figures import (
+    plot_attainable,
+    plot_constraint_curves,
+    plot_inertia_sensitivity,
+    plot_pso_history,
+)
 from ffsm_analysis.initial_configuration import solve_seed
 from ffsm_analysis.intervals import contains
 from ffsm_analysis.mlcc import evaluate_mlcc
 from ffsm_analysis.parallel import ProcessExecutor
 from ffsm_analysis.payload import Payload
-from ffsm_analysis.study import (
-    STATUSES,
-    InertiaScaledPayload,
-    classify_run,
-    configuration_sweep,
-    constraint_curves,
-    inertia_sensitivity,
-    lambda_grid,
-    main,
-    plot_attainable,
-    plot_constraint_curves,
-    plot_inertia_sensitivity,
-    plot_pso_history,
-    random_seeds,
-)
+from ffsm_analysis.study import main
+from ffsm_analysis.sweeps import configuration_sweep, random_seeds
 from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'variant_base_inertia'

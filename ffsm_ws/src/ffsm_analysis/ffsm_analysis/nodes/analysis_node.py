@@ -46,12 +46,14 @@ from ffsm_msgs.srv import (
 
 from ..bounds import RequestBounds
 from ..config import ScenarioSource, load_scenario
+from ..curves import lambda_grid
 from ..ik import solve_initial_configuration
 from ..initial_configuration import optimize_initial_configuration
 from ..mlcc import check_feasibility, evaluate_mlcc
 from ..outputs import default_output_root, resolve_output_dir
 from ..parallel import make_executor
-from ..study import configuration_sweep, lambda_grid, write_sweep_outputs
+from ..results_io import write_sweep_outputs
+from ..sweeps import configuration_sweep
 from ..tracking import TrajectoryTracker
 from . import conversions as cv
 from . import spin
