@@ -80,9 +80,9 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
         assert 'feasible=True' in out, out[-2000:]
     elif '/ffsm/solve_initial_configuration' in cmd:
         assert 'q_ini=array(' in out or 'q_ini=[' in out, out[-2000:]
-    elif 'echo --once /ffsm/mlcc_result' in cmd:
+    elif 'echo' in cmd and '/ffsm/mlcc_result' in cmd:
         assert 'competent: true' in out and 'lambda_max: 0.' in out, out[-2000:]
-    elif 'echo --once /ffsm/joint_trajectory' in cmd:
+    elif 'echo' in cmd and '/ffsm/joint_trajectory' in cmd:
         assert 'joint_names:' in out and '- joint1' in out, out[-2000:]
     elif '/ffsm/robot_description' in cmd:
         assert '<robot' in out and 'ee_link' in out, out[-2000:]
@@ -124,7 +124,8 @@ def _run(cmd: str, cwd: Path, timeout: float, attempts: int = 3) -> str:
         except subprocess.TimeoutExpired as exc:
             partial = _text(exc.stdout) + _text(exc.stderr)
             lost = ('Sending goal' in partial and 'Goal accepted' not in partial) or (
-                'requester: making request' in partial and 'response:' not in partial)
+                'requester: making request' in partial and 'response:' not in partial) or (
+                'topic echo' in cmd and not partial.strip())
             if not lost or attempt + 1 == attempts:
                 raise AssertionError(f'{cmd}\n-> timed out after {timeout} s\n'
                                      f'{partial[-3000:]}') from exc
