@@ -46,6 +46,7 @@ class RequestBounds:
     max_search_evaluations: int = 1100    # worst case of one MLCC line search
     max_task_samples: int = 20000         # total_time / control_period + 1
     max_polynomial_degree: int = 10       # payload c(lambda) polynomials
+    max_trajectory_points: int = 1000     # task.ee_trajectory waypoints
 
     def __post_init__(self) -> None:
         for f in fields(self):

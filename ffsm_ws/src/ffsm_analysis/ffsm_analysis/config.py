@@ -7,6 +7,7 @@ Keys ending in ``_deg`` / ``_deg_s`` are in degrees (human-facing); all others a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from .model import (
 from .payload import Payload
 from .poses import pose_from_vector
 from .tracking import TrackingMode, TrackingTask
+from .trajectory import EeTrajectory, TaskError
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 
@@ -134,7 +136,44 @@ def parse_limits(section: dict, n: int, system: FreeFloatingManipulator | None =
         tol_qdot=_deg_or_rad(section, 'tol_qdot', n, 0.1),
         tol_tau=np.broadcast_to(np.asarray(section.get('tol_tau', 5.0), float), (n,)).copy(),
         tol_base_attitude=_deg_or_rad(section, 'tol_base_attitude', 3, 0.02),
+        base_rate_max=_scalar(section, 'base_rate_max'),
+        ee_position_error_max=float(section.get('ee_position_error_max', 0.0)),
+        ee_orientation_error_max=_scalar(section, 'ee_orientation_error_max'),
+        tol_base_rate=_scalar(section, 'tol_base_rate'),
+        tol_ee_position=float(section.get('tol_ee_position', 0.0)),
+        tol_ee_orientation=_scalar(section, 'tol_ee_orientation'),
     ).validated(n)
+
+
+def _scalar(section: dict, key: str) -> float:
+    """An angle or angular rate: ``key`` in rad (rad/s), ``key_deg`` / ``key_deg_s`` in deg."""
+    return float(_deg_or_rad(section, key, 1, 0.0)[0])
+
+
+def parse_trajectory(points: Any, field_name: str = 'task.ee_trajectory') -> EeTrajectory | None:
+    """Waypoints from YAML: a list of ``{time, pose: [x, y, z, phi_1, phi_2, phi_3], velocity}``.
+
+    ``pose`` as the paper's pose vectors (m, rad, R = Rz Ry Rx); ``velocity`` (optional, all
+    points or none) inertial ``[v; w]`` (m/s, rad/s).
+    """
+    if not points:
+        return None
+    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+        raise TaskError(f'{field_name}: expected a list of {{time, pose, velocity}} mappings')
+    poses, times, vels = [], [], []
+    for i, p in enumerate(points):
+        if 'time' not in p or 'pose' not in p:
+            raise TaskError(f'{field_name}: point {i}: needs time and pose')
+        try:
+            poses.append(pose_from_vector(np.asarray(p['pose'], dtype=float)))
+            times.append(float(p['time']))
+            if 'velocity' in p:
+                vels.append(np.asarray(p['velocity'], dtype=float).reshape(6))
+        except (TypeError, ValueError) as exc:
+            raise TaskError(f'{field_name}: point {i}: {exc}') from exc
+    if vels and len(vels) != len(points):
+        raise TaskError(f'{field_name}: velocity: give it for all points or none')
+    return EeTrajectory.from_poses(times, poses, np.array(vels) if vels else None)
 
 
 def parse_payload(section: dict) -> Payload:
@@ -189,14 +228,23 @@ class Scenario:
     limit_sources: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)     # model warnings for the node log
 
+    @cached_property
+    def ee_trajectory(self) -> EeTrajectory | None:
+        """Default waypoint trajectory (``task.ee_trajectory``), None for the straight line."""
+        return parse_trajectory(self.task_defaults.get('ee_trajectory'))
+
     @property
     def ee_pose_ini(self) -> pin.SE3:
-        """Default x_e_ini."""
+        """Default x_e_ini (without ``task.ee_pose_ini``: the first waypoint)."""
+        if 'ee_pose_ini' not in self.task_defaults and self.ee_trajectory is not None:
+            return self.ee_trajectory.pose(0)
         return pose_from_vector(self.task_defaults['ee_pose_ini'])
 
     @property
     def ee_pose_des(self) -> pin.SE3:
-        """Default x_e_des."""
+        """Default x_e_des (without ``task.ee_pose_des``: the last waypoint)."""
+        if 'ee_pose_des' not in self.task_defaults and self.ee_trajectory is not None:
+            return self.ee_trajectory.pose(-1)
         return pose_from_vector(self.task_defaults['ee_pose_des'])
 
     @property
@@ -223,7 +271,10 @@ class Scenario:
             decel_time=float(d.get('decel_time', 20.0)),
             dt=float(d.get('control_period', 0.1)),
             mode=TrackingMode(int(d.get('tracking_mode', 1))),
-            feedback_gain=float(d.get('feedback_gain', 0.0)))
+            feedback_gain=float(d.get('feedback_gain', 0.0)),
+            ee_trajectory=self.ee_trajectory,
+            redundancy=str(d.get('redundancy_resolution', 'min_norm')),
+            redundancy_gain=float(d.get('redundancy_gain', 1.0)))
         kw.update(overrides)
         return TrackingTask(**kw)
 
@@ -327,7 +378,7 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         if v.shape != (n,):
             raise ModelError(f'named_configurations.{k}: expected {n} angles')
     s = cfg.get('search', {})
-    return Scenario(
+    sc = Scenario(
         name=str(cfg.get('scenario', Path(cfg['_path']).stem)),
         description=str(cfg.get('description', '')).strip(), system=system,
         payload=parse_payload(cfg.get('payload', {})),
@@ -338,3 +389,5 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         task_defaults=dict(cfg.get('task', {})), named_configurations=named,
         ik=dict(cfg.get('ik', {})), pso=dict(cfg.get('pso', {})), model_file=model_file,
         limit_sources=limit_sources(cfg.get('limits', {}), system), notes=notes)
+    _ = sc.ee_trajectory                   # a malformed task.ee_trajectory fails at load time
+    return sc

@@ -11,7 +11,7 @@ It is the single place where a mapping of overrides (``task_overrides``: Trackin
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -68,9 +68,18 @@ class Problem:
         sc = self.scenario()
         return (self.payload or sc.payload, self.limits or sc.limits, self.search or sc.search)
 
+    def trajectory(self) -> Any:
+        """The waypoint trajectory in force (None: the straight line)."""
+        if 'ee_trajectory' in self.task:
+            return self.task['ee_trajectory']
+        return self.scenario().ee_trajectory
+
     def target(self) -> pin.SE3:
-        """IK target x_e_ini."""
-        return self.ik_target if self.ik_target is not None else self.scenario().ee_pose_ini
+        """IK target x_e_ini (default: the first waypoint of a trajectory, else the scenario's)."""
+        if self.ik_target is not None:
+            return self.ik_target
+        traj = self.trajectory()
+        return traj.pose(0) if traj is not None else self.scenario().ee_pose_ini
 
     def base_pose(self) -> pin.SE3:
         """Initial base pose x_b_ini."""
@@ -83,10 +92,26 @@ class Problem:
                                  self.resolved()[1])
 
     def validate(self) -> Problem:
-        """Reject bad task fields here rather than in every worker (``ValueError``)."""
+        """Reject bad task fields here rather than in every worker (``ValueError``).
+
+        A waypoint trajectory must start at the IK target x_e_ini (the pose of every q_ini the
+        IK returns); its other checks run on the tracker of a neutral configuration.
+        """
+        sysm = self.scenario().system
+        traj = self.trajectory()
+        if traj is not None:
+            traj.validated().check_start(self.target(), 'the IK target (ee_pose_ini)')
         try:
-            self.tracker(np.clip(np.zeros(self.scenario().system.n), self.scenario().system.q_min,
-                                 self.scenario().system.q_max))
+            sc = self.scenario()
+            q = np.clip(np.zeros(sysm.n), sysm.q_min, sysm.q_max)
+            task = sc.task(q, **self.task)
+            if traj is not None:
+                start = sysm.ee_pose(sysm.configuration(q, task.base_pose_ini))
+                task.ee_trajectory = replace(traj, positions=traj.positions.copy(),
+                                             rotations=traj.rotations.copy())
+                task.ee_trajectory.positions[0] = start.translation
+                task.ee_trajectory.rotations[0] = start.rotation
+            TrajectoryTracker(sysm, task, self.resolved()[1])
         except TypeError as exc:
             raise ValueError(f'task_overrides: {exc}') from exc
         return self

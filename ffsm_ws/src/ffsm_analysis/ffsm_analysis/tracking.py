@@ -3,22 +3,23 @@
 At each sample i (t_i = i dt) with state (q_i, base pose_i):
 
 1. ``J*`` and ``J_bm`` from the mass matrix and EE Jacobian (Eqs. 3-4);
-2. ``qdot_i = A^+ b`` (Eq. 10) with ``A = J*`` in mode 1, ``A = [J*_v; J_bm,w]`` in modes 2/3
-   (``[J*_w; J_bm,w]`` when the orientation is tracked, ``tracked='orientation'``), and ``b`` the
-   desired velocity plus an optional closed-loop correction ``K e_i``;
+2. ``qdot_i`` solving ``A qdot = b`` (Eq. 10): the rows come from the tracking mode
+   (:mod:`ffsm_analysis.tracking_modes`), the solution from the redundancy resolution
+   (:mod:`ffsm_analysis.redundancy`; the paper's minimum-norm ``A^+ b`` by default);
 3. ``q_{i+1} = q_i + qdot_i dt`` (Eq. 11); the base twist ``J_bm qdot_i`` (Eq. 12) is integrated
    on SE(3) (Eq. 13, exponential map instead of adding Euler angles);
 4. base attitude ``Phi_b`` = ZYX Euler angles of ``R_b0^T R_b``;
 5. joint torques by free-floating inverse dynamics with ``qddot_i = (qdot_i - qdot_{i-1}) / dt``.
 
-Constraints are checked in the paper's order J* -> qdot -> q -> Phi_b -> tau (Section 3.3 (4))
-and the simulation stops at the first violation when ``early_exit`` is set.
+The path is the paper's straight line or a waypoint trajectory (:mod:`ffsm_analysis.trajectory`).
+Constraints (:mod:`ffsm_analysis.constraints`) are checked in the paper's order
+J* -> qdot -> q -> Phi_b -> tau (Section 3.3 (4)), then the optional base rate and end-effector
+error, and the simulation stops at the first violation when ``early_exit`` is set.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import IntEnum
 import math
 from typing import Any
 
@@ -26,25 +27,40 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from .constraints import ConstraintKind, ConstraintLimits
+from .constraints import (
+    AXIS_NAMES,
+    Constraint,
+    ConstraintKind,
+    ConstraintLimits,
+    Violation,
+    family_of,
+)
 from .free_floating import LWA, FreeFloatingManipulator
 from .payload import Payload
-from .trajectory import CartesianPath, TaskError, TrapezoidalProfile, attitude_profile
+from .redundancy import redundancy_resolution
+from .tracking_modes import ModeRows, PoseTracking, PositionAndBaseAttitude, TrackingMode
+from .trajectory import (
+    CartesianPath,
+    EeTrajectory,
+    SmoothStepProfile,
+    TaskError,
+    TrapezoidalProfile,
+    attitude_profile,
+)
 
-AXIS_NAMES = ('alpha_b (z)', 'beta_b (y)', 'gamma_b (x)')
-
-
-class TrackingMode(IntEnum):
-    """The three tracking types of Section 3 (numbers as in ``ffsm_msgs/TaskDefinition``)."""
-
-    POSE = 1
-    POSITION_FIXED_BASE_ATTITUDE = 2
-    POSITION_BASE_ATTITUDE_PROFILE = 3
+__all__ = ['AXIS_NAMES', 'TrackingMode', 'TrackingResult', 'TrackingTask', 'TrajectoryTracker',
+           'Violation']
 
 
 @dataclass
 class TrackingTask:
-    """A trajectory tracking task: initial state, goal pose and timing (SI units, radians)."""
+    """A trajectory tracking task: initial state, path and timing (SI units, radians).
+
+    The path is the straight line to ``ee_pose_des`` with the trapezoidal timing, or, when
+    ``ee_trajectory`` is given, that waypoint trajectory (``ee_pose_des`` and the trapezoid are
+    then unused).  ``redundancy`` names the resolution of Eq. 10 (:mod:`ffsm_analysis.redundancy`)
+    and ``redundancy_gain`` its null-space gain.
+    """
 
     q_ini: np.ndarray
     ee_pose_des: pin.SE3
@@ -58,32 +74,21 @@ class TrackingTask:
     feedback_gain: float = 0.0                       # 1/s, closed-loop correction K
     tracked: str = 'position'                        # modes 2/3: 'position' or 'orientation'
     momentum: np.ndarray | None = None               # [P; L_G] (N s, N m s), None: zero (Eq. 2)
+    ee_trajectory: EeTrajectory | None = None        # waypoints instead of the straight line
+    redundancy: str = 'min_norm'
+    redundancy_gain: float = 1.0
 
-    def profile(self) -> TrapezoidalProfile:
-        """Trapezoidal velocity profile of the task."""
+    def profile(self) -> TrapezoidalProfile | SmoothStepProfile:
+        """Time scaling: the trapezoid, or a smooth step over a waypoint trajectory."""
+        if self.ee_trajectory is not None:
+            return SmoothStepProfile(self.ee_trajectory.duration)
         return TrapezoidalProfile(self.total_time, self.accel_time, self.decel_time)
 
-
-@dataclass
-class Violation:
-    """The first violated constraint: kind, joint/axis index, time (s), value and limit (SI)."""
-
-    kind: ConstraintKind
-    index: int
-    time: float
-    value: float
-    limit: float
-
-    def describe(self, joint_names: list[str]) -> str:
-        """Human-readable one-liner."""
-        if self.kind == ConstraintKind.BASE_ATTITUDE:
-            name = AXIS_NAMES[self.index]
-        elif self.index >= 0:
-            name = joint_names[self.index]
-        else:
-            name = '-'
-        return (f'{self.kind.name.lower()} {name} at t = {self.time:.1f} s: value {self.value:.6g}'
-                f' vs limit {self.limit:.6g}')
+    @property
+    def duration(self) -> float:
+        """t_f - t_0 (s)."""
+        return (self.ee_trajectory.duration if self.ee_trajectory is not None
+                else float(self.total_time))
 
 
 @dataclass
@@ -113,6 +118,33 @@ class TrackingResult:
                               else np.full((self.times.size, 2), np.nan))
         return self._ee_error
 
+    @property
+    def base_rate(self) -> np.ndarray:
+        """(k,) magnitude of the base angular velocity |w_b| (rad/s)."""
+        if self.base_twist_local is None:
+            return np.zeros(self.times.size)
+        return np.linalg.norm(self.base_twist_local[:, 3:], axis=1)
+
+    def series(self, quantity: str) -> np.ndarray:
+        """The (k, m) series a constraint family reads (``Constraint.quantity``)."""
+        if quantity == 'qdot':
+            return self.qdot
+        if quantity == 'q':
+            return self.q
+        if quantity == 'euler':
+            return self.base_euler
+        if quantity == 'tau':
+            return self.tau
+        if quantity == 'base_rate':
+            return self.base_rate[:, None]
+        if quantity == 'ee_error':
+            return self.ee_error
+        raise KeyError(quantity)
+
+    def families(self) -> list[Constraint]:
+        """The active constraint families of this run's limits."""
+        return self.limits.families()
+
     def base_velocity(self) -> np.ndarray:
         """(k, 6) inertial base twist ``[v_b; w_b]`` (Eq. 12), from the local twist."""
         out = np.zeros((self.times.size, 6))
@@ -135,51 +167,27 @@ class TrackingResult:
         return float(np.max(np.abs(self.base_euler))) if self.base_euler.size else 0.0
 
     def margins(self) -> dict[str, np.ndarray]:
-        """Per-joint/per-axis ``limit - peak`` (SI; negative = violated) over simulated samples."""
-        lim = self.limits
-        q, qd, tau, eul = self.q, self.qdot, self.tau, self.base_euler
-        return {
-            'joint_angle': np.minimum(q.min(0) - lim.q_min, lim.q_max - q.max(0)),
-            'joint_rate': lim.qdot_max - np.abs(qd).max(0),
-            'joint_torque': np.minimum(tau.min(0) - lim.tau_min, lim.tau_max - tau.max(0)),
-            'base_attitude': lim.base_attitude_max - np.abs(eul).max(0),
-        }
+        """Per family (message name): per joint/axis ``limit - peak`` (SI; negative = violated)."""
+        return {f.name: f.margin(self.series(f.quantity)) for f in self.families()}
 
     def near_boundary(self, kind: ConstraintKind | None = None, index: int = -1) -> bool:
         """Eq. 21 (set S_2): a constraint is within its tolerance of its boundary.
 
         With ``kind`` (and ``index`` >= 0) only that constraint is tested; otherwise any.
         """
-        m, lim = self.margins(), self.limits
-        tests = {ConstraintKind.JOINT_ANGLE: np.abs(m['joint_angle']) <= lim.tol_q,
-                 ConstraintKind.JOINT_RATE: np.abs(m['joint_rate']) <= lim.tol_qdot,
-                 ConstraintKind.JOINT_TORQUE: np.abs(m['joint_torque']) <= lim.tol_tau,
-                 ConstraintKind.BASE_ATTITUDE:
-                     np.abs(m['base_attitude']) <= lim.tol_base_attitude}
-        if kind is None or kind not in tests:
-            return bool(any(np.any(t) for t in tests.values()))
-        t = tests[kind]
+        fams = self.families()
+        f = family_of(fams, kind) if kind is not None else None
+        if f is None:
+            return bool(any(np.any(g.near_boundary(self.series(g.quantity))) for g in fams))
+        t = f.near_boundary(self.series(f.quantity))
         return bool(t[index] if index >= 0 else np.any(t))
 
     def peak(self, kind: ConstraintKind, index: int) -> tuple:
         """``(kind, index, time, value, limit)`` of one constraint's worst sample in this run."""
-        lim = self.limits
-        if kind == ConstraintKind.JOINT_RATE:
-            series, limit = np.abs(self.qdot[:, index]), lim.qdot_max[index]
-        elif kind == ConstraintKind.BASE_ATTITUDE:
-            series, limit = np.abs(self.base_euler[:, index]), lim.base_attitude_max[index]
-        elif kind in (ConstraintKind.JOINT_ANGLE, ConstraintKind.JOINT_TORQUE):
-            x = self.q if kind == ConstraintKind.JOINT_ANGLE else self.tau
-            lo_lim, hi_lim = ((lim.q_min, lim.q_max) if kind == ConstraintKind.JOINT_ANGLE
-                              else (lim.tau_min, lim.tau_max))
-            lo, hi = x[:, index] - lo_lim[index], hi_lim[index] - x[:, index]
-            k = int(np.argmin(np.minimum(lo, hi)))
-            limit = hi_lim[index] if hi[k] <= lo[k] else lo_lim[index]
-            return kind, index, float(self.times[k]), float(x[k, index]), float(limit)
-        else:
+        f = family_of(self.families(), kind)
+        if f is None:
             return kind, index, math.nan, math.nan, math.nan
-        k = int(np.argmax(series))
-        return kind, index, float(self.times[k]), float(series[k]), float(limit)
+        return (kind, index) + f.peak(self.series(f.quantity), self.times, index)
 
     def binding(self) -> tuple[ConstraintKind, int, float, float, float]:
         """Constraint closest to its boundary, scored by margin / tolerance.
@@ -189,13 +197,9 @@ class TrackingResult:
         if self.violation is not None:
             v = self.violation
             return v.kind, v.index, v.time, v.value, v.limit
-        m, lim = self.margins(), self.limits
-        scored = [(m['joint_rate'] / lim.tol_qdot, ConstraintKind.JOINT_RATE),
-                  (m['joint_angle'] / lim.tol_q, ConstraintKind.JOINT_ANGLE),
-                  (m['base_attitude'] / lim.tol_base_attitude, ConstraintKind.BASE_ATTITUDE),
-                  (m['joint_torque'] / lim.tol_tau, ConstraintKind.JOINT_TORQUE)]
-        ratios, kind = min(scored, key=lambda item: item[0].min())
-        return self.peak(kind, int(np.argmin(ratios)))
+        scored = [(f.margin(self.series(f.quantity)) / f.tol, f) for f in self.families()]
+        ratios, fam = min(scored, key=lambda item: item[0].min())
+        return self.peak(fam.kind, int(np.argmin(ratios)))
 
 
 class TrajectoryTracker:
@@ -219,7 +223,6 @@ class TrajectoryTracker:
         if task.tracked not in ('position', 'orientation'):
             raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
                             f'{task.tracked!r}')
-        self._rows = slice(0, 3) if task.tracked == 'position' else slice(3, 6)
         self._momentum = None
         if task.momentum is not None:
             h0 = np.asarray(task.momentum, dtype=float)
@@ -227,20 +230,32 @@ class TrajectoryTracker:
                 raise TaskError('task.initial_momentum: expected 6 finite numbers [P; L]')
             self._momentum = h0 if np.any(h0) else None
         self.limits = limits.validated(n)
+        self.families = self.limits.families()
+        self.redundancy = redundancy_resolution(task.redundancy, float(task.redundancy_gain),
+                                                self.limits.qdot_max)
         self.q0 = system.configuration(q_ini, task.base_pose_ini)
         self.start = system.ee_pose(self.q0)
-        self.path = CartesianPath.straight_line(self.start, task.ee_pose_des, task.profile(),
-                                                task.dt)
+        if task.ee_trajectory is not None:
+            traj = task.ee_trajectory.validated()
+            traj.check_start(self.start, 'the end-effector pose of task.q_ini')
+            self.path = CartesianPath.from_waypoints(traj, self.start, task.dt)
+        else:
+            self.path = CartesianPath.straight_line(self.start, task.ee_pose_des,
+                                                    task.profile(), task.dt)
         r0 = task.base_pose_ini.rotation
         if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
             if task.base_attitude_final is None:
                 raise TaskError('task.base_attitude_final: required in tracking mode 3')
-            self.base_rot, self.base_w = attitude_profile(
+            base_rot, base_w = attitude_profile(
                 r0, np.asarray(task.base_attitude_final), task.profile(), self.path.times)
         else:
             k = self.path.samples
-            self.base_rot = np.broadcast_to(r0, (k, 3, 3))
-            self.base_w = np.zeros((k, 3))
+            base_rot, base_w = np.broadcast_to(r0, (k, 3, 3)), np.zeros((k, 3))
+        self.base_rot, self.base_w = base_rot, base_w
+        self.rows: ModeRows = (
+            PoseTracking(system, self.path, task.feedback_gain) if mode == TrackingMode.POSE
+            else PositionAndBaseAttitude(system, self.path, task.feedback_gain, task.tracked,
+                                         base_rot, base_w))
         frame = system.model.frames[system.ee_id]
         self._ee_rot = frame.placement.rotation.copy()
         self._ee_pos = frame.placement.translation.copy()
@@ -251,14 +266,15 @@ class TrajectoryTracker:
 
         The motion does not depend on the checks, so they run vectorized on blocks of
         ``CHECK_BLOCK`` samples; the first violation reported is exactly the one a per-sample
-        check in the paper's order J* -> qdot -> q -> Phi_b -> tau would find.  Joint torques are
-        computed per block from the stored mass matrices and bias forces.
+        check in the paper's order J* -> qdot -> q -> Phi_b -> tau (then base rate, end-effector
+        error) would find.  Joint torques are computed per block from the stored mass matrices
+        and bias forces.
         """
         sysm = self.system
         sysm.set_payload(payload, lam)
         model, data = sysm.model, sysm.data
         n, dt = sysm.n, self.task.dt
-        path, mode, gain = self.path, self.mode, self.task.feedback_gain
+        path, rows = self.path, self.rows
         k_tot = path.samples
         nv = n + 6
         qfull = np.zeros((k_tot, 7 + n))
@@ -269,11 +285,14 @@ class TrajectoryTracker:
         g_map[6:] = np.eye(n)
         h_arr = np.zeros((k_tot, nv))
         checker = _BlockChecker(self, k_tot)
+        ee_pose = checker.ee_pose                             # filled when the EE error is checked
+        last_joint = sysm.last_joint
         q = self.q0.copy()
         vel_d = path.velocity
         ee_frame = sysm.ee_id
         potrf, potrs = lapack.dpotrf, lapack.dpotrs
-        closed_loop = mode != TrackingMode.POSE or gain > 0.0
+        closed_loop = rows.closed_loop
+        resolve = None if self.redundancy.name == 'min_norm' else self.redundancy.resolve
         drift = self._momentum is not None
         violation = None
         done = 0
@@ -292,38 +311,46 @@ class TrajectoryTracker:
             np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
             j_star = jac @ g_map                              # J* = J_m + J_b J_bm
             if closed_loop:
-                a, b = self._closed_loop_rows(i, q, j_star, g_map[:6])
+                a, b = rows.rows(i, q, j_star, g_map[:6])
             else:
                 a, b = j_star, vel_d[i]
             if drift:
                 # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
                 v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q))
-                b = b - self._drift_rows(q, jac[:, :6] @ v_drift, v_drift)
-            # (2) qdot = A^+ b (Eq. 10): minimum-norm solution via the 6x6 normal matrix.
+                b = b - rows.drift_rows(q, jac[:, :6] @ v_drift, v_drift)
+            # (2) Eq. 10: minimum-norm solution via the 6x6 normal matrix, then the redundancy
+            # resolution's self-motion (none for the paper's min_norm).
             c_a, info = potrf(a @ a.T, lower=1)
             if info != 0:
                 violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
                                       math.nan)
                 break
             y, _ = potrs(c_a, b, lower=1)
-            v = g_map @ (a.T @ y)                             # [J_bm qdot; qdot]
+            if resolve is None:
+                v = g_map @ (a.T @ y)                         # [J_bm qdot; qdot]
+            else:
+                v = g_map @ resolve(a.T @ y, a, m, g_map[:6])
             if drift:
                 v[:6] += v_drift
             v_arr[i] = v
             m_arr[i] = m
+            if ee_pose is not None:
+                omi = data.oMi[last_joint]
+                ee_pose[0][i] = omi.translation + omi.rotation @ self._ee_pos
+                ee_pose[1][i] = omi.rotation @ self._ee_rot
             h_arr[i] = pin.nonLinearEffects(model, data, q, v)
             done = i + 1
             # (3) joint path and base pose at t_{i+1} (Eqs. 11-13), integrated on SE(3).
             if i + 1 < k_tot:
                 q = pin.integrate(model, q, v * dt)
             if early_exit and (done - block_start >= CHECK_BLOCK or done == k_tot):
-                violation = checker.check(block_start, done, qfull, q, qd_arr, m_arr, h_arr)
+                violation = checker.check(block_start, done, qfull, q, v_arr, m_arr, h_arr)
                 block_start = done
                 if violation is not None:
                     break
         if not early_exit or violation is None:
             if block_start < done:
-                found = checker.check(block_start, done, qfull, q, qd_arr, m_arr, h_arr,
+                found = checker.check(block_start, done, qfull, q, v_arr, m_arr, h_arr,
                                       all_samples=True)
                 violation = violation or found
             elif violation is None and done:
@@ -337,7 +364,8 @@ class TrajectoryTracker:
             tau=checker.tau[:k],
             base=qfull[:k, :7].copy(), base_euler=checker.euler[:k],
             limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
-            tracker=self)
+            tracker=self,
+            _ee_error=checker.ee_error[:k] if checker.ee_error is not None else None)
         return res
 
     def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray) -> np.ndarray:
@@ -347,31 +375,6 @@ class TrajectoryTracker:
         l_o = l_g + np.cross(com - q[:3], p)          # angular momentum about the base origin
         h_local = np.r_[r_b.T @ p, r_b.T @ l_o]
         return lapack.dpotrs(c_b, h_local, lower=1)[0]
-
-    def _drift_rows(self, q: np.ndarray, ee_drift: np.ndarray,
-                    v_drift: np.ndarray) -> np.ndarray:
-        """Part of the right-hand side of Eq. 10 produced by the momentum drift."""
-        if self.mode == TrackingMode.POSE:
-            return ee_drift
-        r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        return np.r_[ee_drift[self._rows], r_b @ v_drift[3:]]
-
-    def _closed_loop_rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
-                          j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rows and right-hand side of Eq. 10 for modes 2/3 or with the correction ``K e``."""
-        data, gain = self.system.data, self.task.feedback_gain
-        omi = data.oMi[self.system.last_joint]
-        r_e = omi.rotation @ self._ee_rot
-        e_p = self.path.position[i] - (omi.translation + omi.rotation @ self._ee_pos)
-        if self.mode == TrackingMode.POSE:
-            e_r = pin.log3(self.path.rotation[i] @ r_e.T)
-            return j_star, self.path.velocity[i] + gain * np.r_[e_p, e_r]
-        r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        e_b = pin.log3(self.base_rot[i] @ r_b.T)
-        rows = self._rows
-        e_x = e_p if rows.start == 0 else pin.log3(self.path.rotation[i] @ r_e.T)
-        a = np.vstack((j_star[rows], r_b @ j_bm[3:]))
-        return a, np.r_[self.path.velocity[i, rows] + gain * e_x, self.base_w[i] + gain * e_b]
 
     def tracking_error(self, res: TrackingResult) -> np.ndarray:
         """End-effector ``[position (m), orientation (rad)]`` error of a run against the path."""
@@ -395,17 +398,32 @@ def _euler_zyx_from_quat(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray,
     return np.stack((yaw, pitch, roll), axis=-1)
 
 
+def rotation_angle(r_des: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(k,) angle of ``R_des R^T`` (= |log3|), accurate near 0 and pi (atan2 form)."""
+    d = np.einsum('kij,klj->kil', r_des, r)
+    skew = np.stack((d[:, 2, 1] - d[:, 1, 2], d[:, 0, 2] - d[:, 2, 0],
+                     d[:, 1, 0] - d[:, 0, 1]), axis=1)
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=1),
+                      0.5 * (np.trace(d, axis1=1, axis2=2) - 1.0))
+
+
 class _BlockChecker:
     """Vectorized constraint checks of a block of samples in the paper's order."""
 
     def __init__(self, tracker: TrajectoryTracker, k_tot: int) -> None:
-        self.lim = tracker.limits
+        self.families = tracker.families
         self.dt = tracker.task.dt
         self.times = tracker.path.times
+        self.path = tracker.path
         n = tracker.system.n
         self.qdd = np.zeros((k_tot, n))
         self.tau = np.zeros((k_tot, n))
         self.euler = np.zeros((k_tot, 3))
+        self.ee_pose = None
+        self.ee_error = None
+        if tracker.limits.needs_ee_error:
+            self.ee_pose = (np.zeros((k_tot, 3)), np.zeros((k_tot, 3, 3)))
+            self.ee_error = np.zeros((k_tot, 2))
         q0 = pin.Quaternion(tracker.q0[6], tracker.q0[3], tracker.q0[4], tracker.q0[5])
         self.q0_conj = np.array([-q0.x, -q0.y, -q0.z, q0.w])
         self.first: Violation | None = None
@@ -421,14 +439,15 @@ class _BlockChecker:
         return _euler_zyx_from_quat(rx, ry, rz, rw)
 
     def check(self, i0: int, i1: int, qfull: np.ndarray, q_next: np.ndarray,
-              qd: np.ndarray, m: np.ndarray, h: np.ndarray,
+              v: np.ndarray, m: np.ndarray, h: np.ndarray,
               all_samples: bool = False) -> Violation | None:
         """Fill torques/attitudes of samples [i0, i1) and return the first violation.
 
-        For sample j the order is qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j.  With
+        For sample j the order is qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j, e_j.  With
         ``all_samples`` the first violation is remembered but the block is always filled.
         """
-        lim, dt = self.lim, self.dt
+        dt = self.dt
+        qd = v[:, 6:]
         qd_prev = qd[i0 - 1] if i0 > 0 else np.zeros(qd.shape[1])
         qdd = np.diff(np.vstack((qd_prev, qd[i0:i1])), axis=0) / dt
         self.qdd[i0:i1] = qdd
@@ -444,34 +463,29 @@ class _BlockChecker:
         has_next = np.arange(i0, i1) + 1 < k_tot
         eul = self._relative_euler(nxt[:, 3:7])
         self.euler[i0 + 1:min(i1 + 1, k_tot)] = eul[has_next]
-        qm = nxt[:, 7:]
-        bad = [np.abs(qd[i0:i1]) - lim.qdot_max,
-               np.where(has_next[:, None], np.maximum(qm - lim.q_max, lim.q_min - qm), -1.0),
-               np.where(has_next[:, None], np.abs(eul) - lim.base_attitude_max, -1.0),
-               np.maximum(tau - lim.tau_max, lim.tau_min - tau)]
-        any_bad = np.stack([np.any(b > 0.0, axis=1) for b in bad])     # (4, block)
+        block = {'qdot': qd[i0:i1], 'q': nxt[:, 7:], 'euler': eul, 'tau': tau}
+        if self.ee_error is not None:
+            pos, rot = self.ee_pose
+            err = self.ee_error[i0:i1]
+            err[:, 0] = np.linalg.norm(self.path.position[i0:i1] - pos[i0:i1], axis=1)
+            err[:, 1] = rotation_angle(self.path.rotation[i0:i1], rot[i0:i1])
+            block['ee_error'] = err
+        bad = []
+        for f in self.families:
+            if f.quantity == 'base_rate' and 'base_rate' not in block:
+                block['base_rate'] = np.linalg.norm(v[i0:i1, 3:6], axis=1)[:, None]
+            ex = f.excess(block[f.quantity])
+            bad.append(np.where(has_next[:, None], ex, -1.0) if f.after_step else ex)
+        any_bad = np.stack([np.any(b > 0.0, axis=1) for b in bad])     # (families, block)
         rows = np.nonzero(np.any(any_bad, axis=0))[0]
         if rows.size == 0:
             return None
         r = int(rows[0])
         order = int(np.argmax(any_bad[:, r]))
+        fam = self.families[order]
         j = int(np.argmax(bad[order][r]))
-        i = i0 + r
-        t = float(self.times[i])
-        if order == 0:
-            v = Violation(ConstraintKind.JOINT_RATE, j, t, float(abs(qd[i, j])),
-                          float(lim.qdot_max[j]))
-        elif order == 1:
-            val = float(qm[r, j])
-            v = Violation(ConstraintKind.JOINT_ANGLE, j, t + dt, val,
-                          float(lim.q_max[j] if val > lim.q_max[j] else lim.q_min[j]))
-        elif order == 2:
-            v = Violation(ConstraintKind.BASE_ATTITUDE, j, t + dt, float(abs(eul[r, j])),
-                          float(lim.base_attitude_max[j]))
-        else:
-            val = float(tau[r, j])
-            v = Violation(ConstraintKind.JOINT_TORQUE, j, t, val,
-                          float(lim.tau_max[j] if val > lim.tau_max[j] else lim.tau_min[j]))
+        t = float(self.times[i0 + r]) + (dt if fam.after_step else 0.0)
+        found = fam.violation(block[fam.quantity][r], j, t)
         if all_samples:
-            self.first = self.first or v
-        return v
+            self.first = self.first or found
+        return found

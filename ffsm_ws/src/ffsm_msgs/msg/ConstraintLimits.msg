@@ -14,3 +14,12 @@ float64[] tol_q                # [rad]
 float64[] tol_qdot             # [rad/s]
 float64[] tol_tau              # [N m]
 float64[3] tol_base_attitude   # [rad]
+
+# Optional constraints beyond the paper; 0 => node default (off unless the scenario sets one).
+float64 base_rate_max             # |w_b|, magnitude of the base angular velocity [rad/s]
+float64 ee_position_error_max     # end-effector position deviation from the path [m]
+float64 ee_orientation_error_max  # end-effector orientation deviation from the path [rad]
+# Their Eq. 21 tolerances; 0 => node default (1 % of the limit).
+float64 tol_base_rate             # [rad/s]
+float64 tol_ee_position           # [m]
+float64 tol_ee_orientation        # [rad]

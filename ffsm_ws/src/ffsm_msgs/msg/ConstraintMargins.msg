@@ -5,6 +5,11 @@ float64 joint_angle     # [rad]
 float64 joint_rate      # [rad/s]
 float64 joint_torque    # [N m]
 float64 base_attitude   # [rad]
+# Optional constraints (ConstraintLimits.base_rate_max, ee_*_error_max); off => the largest
+# float64 (1.7976931348623157e308: no limit).
+float64 base_rate           # [rad/s]
+float64 ee_position_error   # [m]
+float64 ee_orientation_error  # [rad]
 
 float64[] per_joint_torque_peak   # peak |tau_i| over the path per joint [N m]
 float64[] per_joint_rate_peak     # peak |qdot_i| over the path per joint [rad/s]

@@ -59,3 +59,22 @@ uint8 tracked_quantity
 # Initial momentum of the whole system [P (N s); L (N m s)]: linear momentum and angular
 # momentum about the system centre of mass, inertial axes. Empty => zero (the paper's Eq. 2).
 float64[] initial_momentum
+
+# End-effector trajectory through waypoints, instead of the straight line to ee_pose_des.
+# Empty points => the straight line with the trapezoidal timing above (the paper's task).
+# joint_names: exactly one entry (the end effector, any name); per point transforms[0] = the
+# end-effector pose in the inertial frame (header.frame_id empty or "inertial"), time_from_start
+# strictly increasing (the motion's t0 is the first point), velocities[0] optional (all points or
+# none; inertial [v; w], zero at both ends when absent), accelerations must be empty.
+# Interpolated on SE(3) by cubic Hermite segments (continuous velocity). The first point must be
+# the end-effector pose at t0 (q_ini, or the IK target: ee_pose_ini, else the first point itself).
+# Exclusive with ee_pose_des, total_time, accel_time and decel_time.
+trajectory_msgs/MultiDOFJointTrajectory ee_trajectory
+
+# Redundancy resolution of Eq. 10. Empty => node default ("min_norm", the paper's A^+ b).
+# "base_reaction" (minimize the base angular rate), "kinetic_energy" (minimize the system's
+# kinetic energy), "joint_rate" (minimize joint rates over their limits): the minimum-norm
+# solution plus the null-space self-motion minimizing that objective.
+string redundancy_resolution
+# Null-space gain k in [0, 1] of those schemes (1 = full minimization). 0 => node default (1).
+float64 redundancy_gain

@@ -7,6 +7,7 @@ Every validation error is a ``RequestError`` whose message names the offending f
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any
 
 from builtin_interfaces.msg import Duration
@@ -31,12 +32,14 @@ from ffsm_msgs.msg import (
 
 from ..bounds import RequestBounds
 from ..config import Scenario
-from ..constraints import ConstraintKind, ConstraintLimits
+from ..constraints import ConstraintKind, ConstraintLimits, index_name
 from ..ik import solve_initial_configuration
 from ..mlcc import MlccResult as CoreMlcc
 from ..mlcc import SearchSettings
 from ..payload import Payload
-from ..tracking import AXIS_NAMES, TrackingMode, TrackingResult, TrackingTask
+from ..redundancy import SCHEMES
+from ..tracking import TrackingMode, TrackingResult, TrackingTask
+from ..trajectory import EeTrajectory, TaskError
 
 
 class RequestError(ValueError):
@@ -48,7 +51,7 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_ik_iterations=2**32, min_ik_tolerance=1e-300,
                           min_search_step=1e-300, max_search_refinements=60,
                           max_search_evaluations=2**62, max_task_samples=2**62,
-                          max_polynomial_degree=2**16)
+                          max_polynomial_degree=2**16, max_trajectory_points=2**32)
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
 
 
@@ -108,6 +111,52 @@ def _optional(seq: Any, field: str) -> Any:
 
 
 # --- requests ----------------------------------------------------------------------------------
+INERTIAL_FRAMES = ('', 'inertial')
+
+
+def trajectory_from_msg(msg: MultiDOFJointTrajectory,
+                        bounds: RequestBounds | None = None) -> EeTrajectory | None:
+    """``TaskDefinition.ee_trajectory`` -> EeTrajectory (None when it has no points)."""
+    field = 'task.ee_trajectory'
+    pts = msg.points
+    if not len(pts):
+        return None
+    (bounds or UNBOUNDED).count(len(pts), f'{field}.points', 'max_trajectory_points')
+    if len(msg.joint_names) != 1:
+        raise RequestError(f'{field}.joint_names: exactly one entry (the end effector), got '
+                           f'{len(msg.joint_names)}')
+    if msg.header.frame_id not in INERTIAL_FRAMES:
+        raise RequestError(f'{field}.header.frame_id: poses are in the inertial frame; leave it '
+                           f'empty or "inertial", got {msg.header.frame_id!r}')
+    times, poses, vels = [], [], []
+    with_vel = len(pts[0].velocities) > 0
+    for i, p in enumerate(pts):
+        where = f'{field}: point {i}'
+        if len(p.transforms) != 1:
+            raise RequestError(f'{where}: expected 1 transform, got {len(p.transforms)}')
+        if len(p.accelerations):
+            raise RequestError(f'{where}: accelerations are not supported (the interpolation '
+                               'is cubic Hermite); leave them empty')
+        if (len(p.velocities) > 0) != with_vel or len(p.velocities) > 1:
+            raise RequestError(f'{where}: velocities: one per point for all points, or none')
+        if p.time_from_start.sec < 0:
+            raise RequestError(f'{where}: time_from_start must not be negative')
+        tf = p.transforms[0]
+        t = _finite_list([tf.translation.x, tf.translation.y, tf.translation.z],
+                         f'{where} translation')
+        r = quaternion_to_matrix(tf.rotation, f'{where} rotation')
+        poses.append(pin.SE3(r, t))
+        times.append(duration_to_sec(p.time_from_start))
+        if with_vel:
+            tw = p.velocities[0]
+            vels.append(_finite_list([tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x,
+                                      tw.angular.y, tw.angular.z], f'{where} velocity'))
+    try:
+        return EeTrajectory.from_poses(times, poses, np.array(vels) if with_vel else None)
+    except TaskError as exc:
+        raise RequestError(str(exc)) from exc
+
+
 def _check_reach(scenario: Scenario, target: pin.SE3, base: pin.SE3, field: str) -> None:
     """Reject a pose farther from joint 1 than the sum of the arm's link offsets."""
     model = scenario.system.model
@@ -119,8 +168,13 @@ def _check_reach(scenario: Scenario, target: pin.SE3, base: pin.SE3, field: str)
                            f'at most {reach:.3f} m')
 
 
-def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.ndarray:
-    """q_ini from the request: explicit, named, IK from q_seed, or the default configuration."""
+def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3,
+                  trajectory: EeTrajectory | None = None) -> np.ndarray:
+    """q_ini from the request: explicit, named, IK from q_seed, or the default configuration.
+
+    With a request's waypoint ``trajectory`` and no q_ini, the IK target is ee_pose_ini (which
+    must then be the first waypoint) or else the first waypoint.
+    """
     n = scenario.system.n
     if len(msg.q_ini):
         return _finite_list(msg.q_ini, 'task.q_ini', n)
@@ -130,9 +184,16 @@ def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> np.
             return scenario.configuration(msg.named_configuration)
         except KeyError as exc:
             raise RequestError(str(exc.args[0])) from exc
-    if ee_ini is None and not len(msg.q_seed):
+    own_path = trajectory is not None and trajectory is not scenario.ee_trajectory
+    if ee_ini is None and not len(msg.q_seed) and not own_path:
         return scenario.configuration(scenario.task_defaults.get('default_configuration', 'A'))
-    target = pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini else scenario.ee_pose_ini
+    target = (pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini
+              else trajectory.pose(0) if trajectory is not None else scenario.ee_pose_ini)
+    if trajectory is not None and ee_ini:
+        try:
+            trajectory.check_start(target, 'task.ee_pose_ini')
+        except TaskError as exc:
+            raise RequestError(str(exc)) from exc
     _check_reach(scenario, target, base, 'task.ee_pose_ini')
     sysm = scenario.system
     seed = (check_joint_values(_finite_list(msg.q_seed, 'task.q_seed', n), sysm.q_min,
@@ -159,8 +220,22 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
     bp = _optional(msg.base_pose_ini, 'task.base_pose_ini')
     base = pose_to_se3(bp, 'task.base_pose_ini') if bp else scenario.base_pose_ini
     ee_des = _optional(msg.ee_pose_des, 'task.ee_pose_des')
+    traj = trajectory_from_msg(msg.ee_trajectory, bounds)
+    if traj is not None:
+        given = [n for n in ('total_time', 'accel_time', 'decel_time')
+                 if duration_to_sec(getattr(msg, n)) != 0.0] + (['ee_pose_des'] if ee_des else [])
+        if given:
+            raise RequestError(f'task.ee_trajectory: exclusive with task.{given[0]} (the '
+                               'trajectory defines the path and its timing)')
+        for i in range(traj.times.size):
+            _check_reach(scenario, traj.pose(i), base, f'task.ee_trajectory: point {i}')
+    elif ee_des:
+        traj = None                 # an explicit goal replaces a scenario's default trajectory
+    else:
+        traj = scenario.ee_trajectory
     goal = pose_to_se3(ee_des, 'task.ee_pose_des') if ee_des else scenario.ee_pose_des
-    _check_reach(scenario, goal, base, 'task.ee_pose_des')
+    if traj is None:
+        _check_reach(scenario, goal, base, 'task.ee_pose_des')
     d = scenario.task_defaults
     times = {}
     for name in ('total_time', 'accel_time', 'decel_time', 'control_period'):
@@ -168,8 +243,9 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
         if dur.sec < 0:
             raise RequestError(f'task.{name}: must not be negative')
         t = duration_to_sec(dur)
-        times[name] = t if t > 0.0 else float(d[name])
-    (bounds or UNBOUNDED).samples(times['total_time'], times['control_period'])
+        times[name] = t if t > 0.0 else float(d.get(name, 0.0) if traj is not None else d[name])
+    (bounds or UNBOUNDED).samples(traj.duration if traj is not None else times['total_time'],
+                                  times['control_period'])
     mode = int(msg.tracking_mode) or int(d.get('tracking_mode', 1))
     if mode not in (1, 2, 3):
         raise RequestError(f'task.tracking_mode: unknown mode {mode} (expected 0..3)')
@@ -185,10 +261,18 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
                            '(0 position, 1 orientation)')
     momentum = (_finite_list(msg.initial_momentum, 'task.initial_momentum', 6)
                 if len(msg.initial_momentum) else None)
+    scheme = msg.redundancy_resolution or str(d.get('redundancy_resolution', 'min_norm'))
+    if scheme not in SCHEMES:
+        raise RequestError(f'task.redundancy_resolution: unknown scheme {scheme!r}; one of '
+                           f'{list(SCHEMES)}')
+    gain = float(msg.redundancy_gain) or float(d.get('redundancy_gain', 1.0))
+    if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
+        raise RequestError(f'task.redundancy_gain: must be in [0, 1], got {gain}')
     return dict(ee_pose_des=goal, base_pose_ini=base, total_time=times['total_time'],
                 accel_time=times['accel_time'], decel_time=times['decel_time'],
                 dt=times['control_period'], mode=TrackingMode(mode),
-                base_attitude_final=base_final, tracked=tracked, momentum=momentum)
+                base_attitude_final=base_final, tracked=tracked, momentum=momentum,
+                ee_trajectory=traj, redundancy=scheme, redundancy_gain=gain)
 
 
 def task_from_msg(msg: TaskDefinition, scenario: Scenario,
@@ -201,7 +285,7 @@ def task_from_msg(msg: TaskDefinition, scenario: Scenario,
     incompetent configuration.
     """
     fields = task_fields_from_msg(msg, scenario, bounds)
-    q_ini = resolve_q_ini(msg, scenario, fields['base_pose_ini'])
+    q_ini = resolve_q_ini(msg, scenario, fields['base_pose_ini'], fields['ee_trajectory'])
     lim = limits or scenario.limits
     if len(msg.q_ini) or msg.named_configuration:
         name = 'task.q_ini' if len(msg.q_ini) else 'task.named_configuration'
@@ -217,8 +301,15 @@ def optimization_overrides(msg: TaskDefinition, scenario: Scenario,
         raise RequestError('task.q_ini: the optimization searches q_ini itself; leave '
                            'task.q_ini and task.named_configuration empty')
     ee_ini = _optional(msg.ee_pose_ini, 'task.ee_pose_ini')
-    target = pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini else scenario.ee_pose_ini
+    traj = fields['ee_trajectory']
+    target = (pose_to_se3(ee_ini, 'task.ee_pose_ini') if ee_ini
+              else traj.pose(0) if traj is not None else scenario.ee_pose_ini)
     _check_reach(scenario, target, fields['base_pose_ini'], 'task.ee_pose_ini')
+    if traj is not None:
+        try:
+            traj.check_start(target, 'task.ee_pose_ini')
+        except TaskError as exc:
+            raise RequestError(str(exc)) from exc
     fields['ee_pose_ini'] = target
     return fields
 
@@ -388,6 +479,10 @@ def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
     for name in ('base_attitude_max', 'tol_base_attitude'):
         vals = _finite_list(getattr(spec, name), f'limits.{name}', 3)
         kw[name] = vals if np.any(vals) else getattr(dft, name)
+    for name in ('base_rate_max', 'ee_position_error_max', 'ee_orientation_error_max',
+                 'tol_base_rate', 'tol_ee_position', 'tol_ee_orientation'):
+        v = float(getattr(spec, name))
+        kw[name] = v if v else getattr(dft, name)
     try:
         return ConstraintLimits(**kw).validated(n)
     except ValueError as exc:
@@ -420,12 +515,7 @@ def binding_to_msg(binding: tuple, joint_names: list[str]) -> BindingConstraint:
     """(kind, index, time, value, limit) -> BindingConstraint."""
     kind, index, time, value, limit = binding
     kind = ConstraintKind(int(kind))
-    if kind == ConstraintKind.BASE_ATTITUDE:
-        name = AXIS_NAMES[index]
-    elif kind in (ConstraintKind.NONE, ConstraintKind.SINGULARITY) or index < 0:
-        name = ''
-    else:
-        name = joint_names[index]
+    name = index_name(kind, int(index), joint_names)
     return BindingConstraint(kind=int(kind), kind_name=kind.name.lower(), index=int(index),
                              name=name, time=_f(time), value=_f(value), limit=_f(limit))
 
@@ -439,13 +529,25 @@ def _fl(xs: Any) -> list[float]:
     return [_f(float(x)) for x in np.ravel(xs)]
 
 
+NO_LIMIT = sys.float_info.max     # margin of a family without a (finite) limit
+
+
+def _margin(values: np.ndarray) -> float:
+    """Smallest finite margin; :data:`NO_LIMIT` when no constraint of the family has a limit."""
+    finite = values[np.isfinite(values)]
+    return float(finite.min()) if finite.size else NO_LIMIT
+
+
 def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
-    """Smallest margins per constraint family and per-joint peaks."""
+    """Smallest margins per constraint family (off / unbounded: NO_LIMIT) and per-joint peaks."""
     m = res.margins()
+    ee = m.get('ee_tracking_error', np.full(2, np.inf))
     return ConstraintMargins(
-        joint_angle=_f(m['joint_angle'].min()), joint_rate=_f(m['joint_rate'].min()),
-        joint_torque=_f(m['joint_torque'].min()),
-        base_attitude=_f(m['base_attitude'].min()),
+        joint_angle=_margin(m['joint_angle']), joint_rate=_margin(m['joint_rate']),
+        joint_torque=_margin(m['joint_torque']),
+        base_attitude=_margin(m['base_attitude']),
+        base_rate=_margin(m.get('base_rate', np.full(1, np.inf))),
+        ee_position_error=_margin(ee[:1]), ee_orientation_error=_margin(ee[1:]),
         per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
         per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
 
