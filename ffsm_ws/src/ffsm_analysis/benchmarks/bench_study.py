@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         c = constraint_curves(sc, conf, lam, task_overrides=ov)
         t = time.perf_counter() - t0
         print(f'curves {conf}: {t:6.2f} s ({t / lam.size * 1e3:5.1f} ms per point); feasible '
-              f'{format_intervals(c["intervals"])}; statuses '
-              f'{ {s: c["status"].count(s) for s in ("ok", "infeasible", "singular")} }')
+              f'{format_intervals(c.intervals)}; statuses '
+              f'{ {s: c.status.count(s) for s in ("ok", "infeasible", "singular")} }')
     results = {}
     workers = a.workers or os.cpu_count() or 1
     for label in ('serial', f'{workers} workers'):

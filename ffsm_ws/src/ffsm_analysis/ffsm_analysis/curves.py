@@ -17,6 +17,7 @@ numerically meaningless); such points carry NaN values (the measured ones stay i
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 import math
 import os
 from typing import Any
@@ -26,6 +27,7 @@ import pinocchio as pin
 
 from .constraints import ConstraintKind, ConstraintLimits
 from .intervals import (
+    Interval,
     feasible_intervals,
 )
 from .mlcc import evaluate_mlcc
@@ -46,6 +48,114 @@ CURVE_VALUES = ('phi_b_max', 'tau_max', 'qdot_max', 'joint_angle_margin')
 Progress = Callable[[int, int, float], Any]
 
 
+# --- results ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PeakValues:
+    """Curve quantities of one full run (Section 5.3): peaks over the path, SI units."""
+
+    phi_b_max: float            # peak base attitude disturbance [rad] (Eq. 17)
+    tau_max: float              # peak |tau| over joints [N m] (Eq. 18)
+    qdot_max: float             # peak |qdot| over joints [rad/s] (Eq. 19)
+    joint_angle_margin: float   # min over bounded joints of limit - peak [rad]; inf: none
+
+
+@dataclass(frozen=True, eq=False)     # arrays: no element-wise ==
+class PeakCurves:
+    """:class:`PeakValues` as curves over the payload coefficient (one entry per point)."""
+
+    phi_b_max: np.ndarray
+    tau_max: np.ndarray
+    qdot_max: np.ndarray
+    joint_angle_margin: np.ndarray
+
+
+@dataclass(frozen=True)
+class LimitLines:
+    """Most restrictive limit of each curve quantity, drawn as the limit line (Figs. 10-11)."""
+
+    phi_b_max: float            # [rad]
+    tau_max: float              # [N m]
+    qdot_max: float             # [rad/s]
+
+    @classmethod
+    def of(cls, limits: ConstraintLimits) -> LimitLines:
+        """The limit lines of ``limits`` (Eqs. 17-19)."""
+        return cls(phi_b_max=float(np.min(limits.base_attitude_max)),
+                   tau_max=float(np.min(np.minimum(-limits.tau_min, limits.tau_max))),
+                   qdot_max=float(np.min(limits.qdot_max)))
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """One point of the constraint curves: a full tracking run at coefficient ``lam``.
+
+    ``status`` is one of :data:`STATUSES`; ``violation`` the first violated constraint kind
+    (``''`` if none) at ``violation_time`` [s] (NaN if none); ``raw`` the measured peaks.
+    """
+
+    lam: float
+    status: str
+    feasible: bool
+    violation: str
+    violation_time: float
+    raw: PeakValues
+
+    @property
+    def values(self) -> PeakValues:
+        """The reported peaks: ``raw``, or NaN for a singular point (not a physical answer)."""
+        if self.status != 'singular':
+            return self.raw
+        return PeakValues(*(math.nan for _ in CURVE_VALUES))
+
+
+@dataclass(frozen=True, eq=False)     # arrays: no element-wise ==
+class PeakSeries:
+    """Curve quantities over a series of full runs (one entry per run), SI units.
+
+    ``phi_b_max``, ``tau_max``, ``qdot_max``, ``joint_angle_margin``: see :class:`PeakValues`
+    (NaN at singular points, whose measured values stay in ``raw``); ``lambdas``: the payload
+    coefficient of each run (JSON key ``lambda``).
+    """
+
+    # JSON key 'lambda' (a keyword in Python): see results_io.jsonable
+    lambdas: np.ndarray = field(metadata={'json_key': 'lambda'})
+    phi_b_max: np.ndarray
+    tau_max: np.ndarray
+    qdot_max: np.ndarray
+    joint_angle_margin: np.ndarray
+    feasible: np.ndarray               # bool, Eqs. 17-19 over the whole path
+    status: list[str]
+    violation: list[str]
+    violation_time: np.ndarray         # [s], NaN where feasible
+    raw: PeakCurves
+    limits: LimitLines
+
+
+@dataclass(frozen=True, eq=False)     # arrays: no element-wise ==
+class ConstraintCurves(PeakSeries):
+    """Constraint curves of one initial configuration over lambda (Section 5.3, Figs. 10-11).
+
+    ``intervals``: the feasible lambda intervals on the grid; ``q_ini``: the initial
+    configuration [rad].
+    """
+
+    intervals: list[Interval]
+    q_ini: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)     # arrays: no element-wise ==
+class SensitivityResult(PeakSeries):
+    """Inertia sensitivity at fixed payload mass (Section 5.3, Figs. 12-13).
+
+    Run ``i`` has inertia ``coefficient[i] c(lambda_value) I_load`` and mass ``mass`` [kg];
+    ``lambda_source``: ``'mlcc'`` (the configuration's lambda_max) or ``'given'``.
+    """
+
+    coefficient: np.ndarray
+    lambda_value: float
+    lambda_source: str
+    mass: float
+    q_ini: np.ndarray
 
 
 # --- helpers ---------------------------------------------------------------------------------
@@ -112,13 +222,6 @@ def make_tracker(sc: Any, q_ini: np.ndarray,
         raise ValueError(f'task_overrides: {exc}') from exc
 
 
-def _limit_values(limits: ConstraintLimits) -> dict[str, float]:
-    """Most restrictive limit of each curve quantity (drawn as the limit line)."""
-    return {'phi_b_max': float(np.min(limits.base_attitude_max)),
-            'tau_max': float(np.min(np.minimum(-limits.tau_min, limits.tau_max))),
-            'qdot_max': float(np.min(limits.qdot_max))}
-
-
 def classify_run(res: TrackingResult, limits: ConstraintLimits,
                  rate_factor: float = RATE_FACTOR, torque_factor: float = TORQUE_FACTOR) -> str:
     """``'ok'`` (feasible), ``'infeasible'`` or ``'singular'`` (see the module docstring)."""
@@ -138,61 +241,55 @@ def classify_run(res: TrackingResult, limits: ConstraintLimits,
 
 def run_point(tracker: TrajectoryTracker, payload: Any, lam: float,
               rate_factor: float = RATE_FACTOR,
-              torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
+              torque_factor: float = TORQUE_FACTOR) -> CurvePoint:
     """One full run (``early_exit=False``) at coefficient ``lam``, reduced to curve values."""
     res = tracker.simulate(payload, float(lam), early_exit=False)
     status = classify_run(res, tracker.limits, rate_factor, torque_factor)
-    with np.errstate(invalid='ignore'):
-        raw = {'phi_b_max': res.phi_b_max, 'tau_max': res.tau_max,
-               'qdot_max': float(np.max(np.abs(res.qdot))) if res.qdot.size else 0.0,
-               'joint_angle_margin': float(np.min(res.margins()['joint_angle']))}
+    raw = PeakValues(phi_b_max=res.phi_b_max, tau_max=res.tau_max,
+                     qdot_max=float(np.max(np.abs(res.qdot))) if res.qdot.size else 0.0,
+                     joint_angle_margin=res.family_margins()['joint_angle'])
     v = res.violation
-    return {'lambda': float(lam), 'status': status, 'feasible': bool(res.feasible),
-            'violation': '' if v is None else v.kind.name.lower(),
-            'violation_time': math.nan if v is None else float(v.time),
-            'raw': raw,
-            'values': {k: (math.nan if status == 'singular' else x) for k, x in raw.items()}}
+    return CurvePoint(lam=float(lam), status=status, feasible=bool(res.feasible),
+                      violation='' if v is None else v.kind.name.lower(),
+                      violation_time=math.nan if v is None else float(v.time), raw=raw)
 
 
-def _collect(points: list[dict[str, Any]], lambdas: np.ndarray,
+def _collect(points: Sequence[CurvePoint], lambdas: np.ndarray,
              limits: ConstraintLimits) -> dict[str, Any]:
-    feasible = np.array([p['feasible'] for p in points], dtype=bool)
-    out: dict[str, Any] = {'lambda': lambdas.copy()}
-    for k in CURVE_VALUES:
-        out[k] = np.array([p['values'][k] for p in points], dtype=float)
-    out.update(
-        feasible=feasible, status=[p['status'] for p in points],
-        violation=[p['violation'] for p in points],
-        violation_time=np.array([p['violation_time'] for p in points], dtype=float),
-        raw={k: np.array([p['raw'][k] for p in points], dtype=float) for k in CURVE_VALUES},
-        limits=_limit_values(limits))
-    return out
+    """The :class:`PeakSeries` fields of ``points`` (keyword arguments of a subclass)."""
+    def column(name: str, masked: bool) -> np.ndarray:
+        return np.array([getattr(p.values if masked else p.raw, name) for p in points],
+                        dtype=float)
+
+    return dict(
+        lambdas=lambdas.copy(), **{k: column(k, True) for k in CURVE_VALUES},
+        feasible=np.array([p.feasible for p in points], dtype=bool),
+        status=[p.status for p in points], violation=[p.violation for p in points],
+        violation_time=np.array([p.violation_time for p in points], dtype=float),
+        raw=PeakCurves(**{k: column(k, False) for k in CURVE_VALUES}),
+        limits=LimitLines.of(limits))
 
 
 def curves_of_tracker(tracker: TrajectoryTracker, payload: Any, lambdas: Sequence[float],
                       rate_factor: float = RATE_FACTOR,
-                      torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
+                      torque_factor: float = TORQUE_FACTOR) -> ConstraintCurves:
     """:func:`constraint_curves` for an existing tracker."""
     lam = check_lambdas(lambdas)
     rf, tf = _factor(rate_factor, 'rate_factor'), _factor(torque_factor, 'torque_factor')
     pts = [run_point(tracker, payload, x, rf, tf) for x in lam]
-    out = _collect(pts, lam, tracker.limits)
-    out['intervals'] = feasible_intervals(lam, out['feasible'])
-    out['q_ini'] = np.asarray(tracker.task.q_ini, dtype=float).copy()
-    return out
+    cols = _collect(pts, lam, tracker.limits)
+    return ConstraintCurves(**cols, intervals=feasible_intervals(lam, cols['feasible']),
+                            q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
 
 
 def constraint_curves(scenario: Any, q_ini: Any, lambdas: Sequence[float], *,
                       task_overrides: Mapping[str, Any] | None = None,
                       rate_factor: float = RATE_FACTOR,
-                      torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
+                      torque_factor: float = TORQUE_FACTOR) -> ConstraintCurves:
     """Constraint curves of the task from ``q_ini`` over ``lambdas`` (Figures 10-11).
 
     ``scenario``: a Scenario or its name; ``q_ini``: joint angles (rad) or a named configuration.
-    Returns arrays (one entry per lambda) ``lambda``, ``phi_b_max`` (rad), ``tau_max`` (N m),
-    ``qdot_max`` (rad/s), ``joint_angle_margin`` (rad, min over joints of limit - peak),
-    ``feasible``, ``status``, ``violation`` (first violated kind, '' if none),
-    ``violation_time``, the unmasked ``raw`` values, ``limits`` and the feasible ``intervals``.
+    See :class:`ConstraintCurves` for the arrays (one entry per lambda).
     """
     sc = _scenario(scenario)
     tracker = make_tracker(sc, _q_ini(sc, q_ini), task_overrides)
@@ -243,7 +340,7 @@ def inertia_sensitivity(scenario: Any, q_ini: Any, lam: float | None = None,
                         coefficients: Sequence[float] = DEFAULT_COEFFICIENTS, *,
                         task_overrides: Mapping[str, Any] | None = None,
                         rate_factor: float = RATE_FACTOR,
-                        torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
+                        torque_factor: float = TORQUE_FACTOR) -> SensitivityResult:
     """phi_b_max and tau_max versus the inertia scale k at fixed mass (Figures 12-13).
 
     The payload mass is ``lam m_load`` (default ``lam``: the MLCC of the configuration) and its
@@ -265,7 +362,7 @@ def inertia_sensitivity(scenario: Any, q_ini: Any, lam: float | None = None,
     if ks.ndim != 1 or ks.size == 0 or not np.all(np.isfinite(ks)) or np.any(ks < 0.0):
         raise ValueError('coefficients: expected a non-empty list of finite numbers >= 0')
     pts = [run_point(tracker, InertiaScaledPayload(sc.payload, k), lam, rf, tf) for k in ks]
-    out = _collect(pts, np.full(ks.size, lam), tracker.limits)
-    out.update(coefficient=ks, lambda_value=lam, lambda_source=source,
-               mass=float(sc.payload.mass_of(lam)), q_ini=np.asarray(tracker.task.q_ini).copy())
-    return out
+    return SensitivityResult(**_collect(pts, np.full(ks.size, lam), tracker.limits),
+                             coefficient=ks, lambda_value=lam, lambda_source=source,
+                             mass=float(sc.payload.mass_of(lam)),
+                             q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())

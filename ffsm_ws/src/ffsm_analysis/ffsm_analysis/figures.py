@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 import textwrap
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -19,6 +19,9 @@ from .intervals import (  # noqa: E402
     feasible_intervals,
     format_intervals,
 )
+
+if TYPE_CHECKING:
+    from .curves import ConstraintCurves, SensitivityResult
 
 # --- figures ---------------------------------------------------------------------------------
 _QUANTITIES = {'phi_b_max': ('Peak base attitude disturbance', 'phi_b,max [deg]', np.degrees),
@@ -53,7 +56,7 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def plot_constraint_curves(curves: Mapping[str, Mapping[str, Any]], out_dir: str | Path,
+def plot_constraint_curves(curves: Mapping[str, ConstraintCurves], out_dir: str | Path,
                            prefix: str = 'curves', shade: str = 'each',
                            allowable: Sequence[Interval] | None = None) -> list[Path]:
     """Figures 10 (phi_b_max) and 11 (tau_max) versus lambda, one line per configuration.
@@ -73,27 +76,27 @@ def plot_constraint_curves(curves: Mapping[str, Mapping[str, Any]], out_dir: str
         fig, ax = plt.subplots(figsize=(7.0, 4.5))
         all_y = []
         for n, (label, c) in enumerate(curves.items()):
-            x, y = np.asarray(c['lambda']), conv(np.asarray(c[key], dtype=float))
+            x, y = np.asarray(c.lambdas), conv(np.asarray(getattr(c, key), dtype=float))
             all_y.append(y)
             line, = ax.plot(x, y, lw=0.8 if many else 1.5, alpha=0.6 if many else 1.0,
                             label=None if many else label)
             col = line.get_color()
             if shade == 'each':
-                for lo, hi in c['intervals']:
+                for lo, hi in c.intervals:
                     if hi > lo:
                         ax.axvspan(lo, hi, color=col, alpha=0.12, lw=0)
                     else:
                         ax.axvline(lo, color=col, alpha=0.3, lw=2)
-            _mark_singular(ax, x, c['status'], 'r',
-                           'singular' if n == 0 and 'singular' in c['status'] else None)
+            _mark_singular(ax, x, c.status, 'r',
+                           'singular' if n == 0 and 'singular' in c.status else None)
         if shade == 'union':
             first = next(iter(curves.values()))
             spans = allowable if allowable is not None else feasible_intervals(
-                first['lambda'], np.any([c['feasible'] for c in curves.values()], axis=0))
+                first.lambdas, np.any([c.feasible for c in curves.values()], axis=0))
             for k, (lo, hi) in enumerate(spans):
                 ax.axvspan(lo, max(hi, lo + 1e-3), color='g', alpha=0.15, lw=0,
                            label='allowable' if k == 0 else None)
-        limit = next(iter(curves.values()))['limits'][key]
+        limit = getattr(next(iter(curves.values())).limits, key)
         ax.axhline(conv(limit), color='k', ls='--', lw=1.0, label='limit')
         _log_if_wide(ax, np.concatenate(all_y))
         ax.set_xlabel('payload coefficient lambda')
@@ -105,7 +108,7 @@ def plot_constraint_curves(curves: Mapping[str, Mapping[str, Any]], out_dir: str
     return written
 
 
-def plot_inertia_sensitivity(results: Mapping[str, Mapping[str, Any]], out_dir: str | Path,
+def plot_inertia_sensitivity(results: Mapping[str, SensitivityResult], out_dir: str | Path,
                              prefix: str = 'inertia') -> list[Path]:
     """Figures 12 (phi_b_max) and 13 (tau_max) versus the inertia scale k (log y if wide)."""
     if not results:
@@ -116,14 +119,14 @@ def plot_inertia_sensitivity(results: Mapping[str, Mapping[str, Any]], out_dir: 
         fig, ax = plt.subplots(figsize=(7.0, 4.5))
         all_y = []
         for n, (label, r) in enumerate(results.items()):
-            x, y = np.asarray(r['coefficient']), conv(np.asarray(r[key], dtype=float))
+            x, y = np.asarray(r.coefficient), conv(np.asarray(getattr(r, key), dtype=float))
             all_y.append(y)
-            ok = np.array([s != 'singular' for s in r['status']])
+            ok = np.array([s != 'singular' for s in r.status])
             ax.plot(x[ok], y[ok], 'o-', ms=3,
-                    label=f'{label} (lambda = {r["lambda_value"]:.4f})')
-            _mark_singular(ax, x, r['status'], 'r',
+                    label=f'{label} (lambda = {r.lambda_value:.4f})')
+            _mark_singular(ax, x, r.status, 'r',
                            'singular' if n == 0 and not ok.all() else None)
-        limit = next(iter(results.values()))['limits'][key]
+        limit = getattr(next(iter(results.values())).limits, key)
         ax.axhline(conv(limit), color='k', ls='--', lw=1.0, label='limit')
         _log_if_wide(ax, np.concatenate(all_y), ratio=30.0)
         ax.set_xlabel('inertia scale k (I = k c(lambda) I_load, mass fixed)')

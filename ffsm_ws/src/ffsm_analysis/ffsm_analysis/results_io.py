@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from .figures import plot_attainable, plot_constraint_curves
 
 if TYPE_CHECKING:
+    from .curves import ConstraintCurves
     from .sweeps import SweepResult
 
 import numpy as np
@@ -25,7 +26,11 @@ from .poses import vector_from_pose
 
 # --- output ----------------------------------------------------------------------------------
 def jsonable(obj: Any) -> Any:
-    """Plain JSON types: numpy -> lists/floats, NaN/inf -> None, tuples -> lists."""
+    """Plain JSON types: numpy -> lists/floats, NaN/inf -> None, tuples -> lists.
+
+    Dataclasses become objects keyed by field name, or by ``metadata['json_key']`` where a
+    field sets one (e.g. ``lambdas`` -> ``'lambda'``, which is no Python identifier).
+    """
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -45,7 +50,8 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, enum.Enum):
         return obj.name.lower()
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {f.metadata.get('json_key', f.name): jsonable(getattr(obj, f.name))
+                for f in dataclasses.fields(obj)}
     return obj
 
 
@@ -57,7 +63,7 @@ def write_json(obj: Any, path: str | Path) -> Path:
     return p
 
 
-def write_curves_csv(curves: Mapping[str, Mapping[str, Any]], path: str | Path) -> Path:
+def write_curves_csv(curves: Mapping[str, ConstraintCurves], path: str | Path) -> Path:
     """One row per (configuration, lambda); angles in degrees."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -67,13 +73,12 @@ def write_curves_csv(curves: Mapping[str, Mapping[str, Any]], path: str | Path) 
                     'qdot_max_deg_s', 'joint_angle_margin_deg', 'feasible', 'status',
                     'violation'])
         for label, c in curves.items():
-            for i, lam in enumerate(c['lambda']):
-                w.writerow([label, f'{lam:.6g}', f'{math.degrees(c["phi_b_max"][i]):.6g}',
-                            f'{c["tau_max"][i]:.6g}', f'{math.degrees(c["qdot_max"][i]):.6g}',
-                            f'{math.degrees(c["joint_angle_margin"][i]):.6g}',
-                            int(bool(c['feasible'][i])), c['status'][i], c['violation'][i]])
+            for i, lam in enumerate(c.lambdas):
+                w.writerow([label, f'{lam:.6g}', f'{math.degrees(c.phi_b_max[i]):.6g}',
+                            f'{c.tau_max[i]:.6g}', f'{math.degrees(c.qdot_max[i]):.6g}',
+                            f'{math.degrees(c.joint_angle_margin[i]):.6g}',
+                            int(bool(c.feasible[i])), c.status[i], c.violation[i]])
     return p
-
 
 
 def write_sweep_outputs(r: SweepResult, out: str | Path) -> list[Path]:
@@ -82,10 +87,10 @@ def write_sweep_outputs(r: SweepResult, out: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = [write_json(r.to_dict(), out / 'sweep.json')]
     if r.configurations:
-        curves = {f'#{c["index"]}': c['curves'] for c in r.configurations}
+        curves = {f'#{c.index}': c.curves for c in r.configurations if c.curves is not None}
         files.append(write_curves_csv(curves, out / 'sweep_curves.csv'))
         plot_constraint_curves(curves, out, 'sweep', shade='union', allowable=r.allowable)
-        comp = [c['lambda_max'] for c in r.configurations if c['competent']]
+        comp = [c.lambda_max for c in r.configurations if c.competent]
         files.append(plot_attainable(comp, r.attainable, r.allowable,
                                      out / 'sweep_attainable.png'))
     return files

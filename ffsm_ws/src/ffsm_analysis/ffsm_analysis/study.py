@@ -35,6 +35,8 @@ import numpy as np
 
 from .curves import (
     DEFAULT_COEFFICIENTS,
+    ConstraintCurves,
+    SensitivityResult,
     curves_of_tracker,
     inertia_sensitivity,
     lambda_grid,
@@ -141,18 +143,19 @@ def _cmd_curves(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
                 ap: argparse.ArgumentParser) -> None:
     _named(sc, a.configuration, ap)
     lam = lambda_grid(a.lambda_points)
-    curves, summary = {}, {}
+    curves: dict[str, ConstraintCurves] = {}
+    summary: dict[str, dict[str, Any]] = {}
     for name in a.configuration:
         tracker = make_tracker(sc, sc.configuration(name), ov)
         m = evaluate_mlcc(tracker, sc.payload, sc.search)
         c = curves_of_tracker(tracker, sc.payload, lam)
         curves[name] = c
         summary[name] = {'lambda_max': m.lambda_max, 'competent': m.competent,
-                         'binding': m.binding[0].name.lower(), 'intervals': c['intervals'],
-                         'singular_points': c['status'].count('singular')}
+                         'binding': m.binding[0].name.lower(), 'intervals': c.intervals,
+                         'singular_points': c.status.count('singular')}
         print(f'{name}: lambda_max {m.lambda_max:.4f} ({m.binding[0].name.lower()}), '
-              f'feasible {format_intervals(c["intervals"])}, '
-              f'{c["status"].count("singular")} singular of {lam.size} points')
+              f'feasible {format_intervals(c.intervals)}, '
+              f'{c.status.count("singular")} singular of {lam.size} points')
     files = plot_constraint_curves(curves, out, 'curves')
     write_curves_csv(curves, out / 'curves.csv')
     write_json({'scenario': sc.name, 'task_overrides': ov, 'summary': summary,
@@ -183,16 +186,16 @@ def _cmd_sweep(a: argparse.Namespace, ov: dict, out: Path) -> None:
 def _cmd_inertia(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
                  ap: argparse.ArgumentParser) -> None:
     _named(sc, a.configuration, ap)
-    res = {}
+    res: dict[str, SensitivityResult] = {}
     for name in a.configuration:
         r = inertia_sensitivity(sc, name, a.lam, a.coefficients, task_overrides=ov)
         res[name] = r
-        print(f'{name}: lambda {r["lambda_value"]:.4f} ({r["lambda_source"]}), mass '
-              f'{r["mass"]:.5g} kg; tau_max {np.nanmin(r["tau_max"]):.4g}..'
-              f'{np.nanmax(r["tau_max"]):.4g} N m; phi_b_max '
-              f'{np.degrees(np.nanmin(r["phi_b_max"])):.4g}..'
-              f'{np.degrees(np.nanmax(r["phi_b_max"])):.4g} deg; '
-              f'{r["status"].count("singular")} singular')
+        print(f'{name}: lambda {r.lambda_value:.4f} ({r.lambda_source}), mass '
+              f'{r.mass:.5g} kg; tau_max {np.nanmin(r.tau_max):.4g}..'
+              f'{np.nanmax(r.tau_max):.4g} N m; phi_b_max '
+              f'{np.degrees(np.nanmin(r.phi_b_max)):.4g}..'
+              f'{np.degrees(np.nanmax(r.phi_b_max)):.4g} deg; '
+              f'{r.status.count("singular")} singular')
     files = plot_inertia_sensitivity(res, out, 'inertia')
     write_json({'scenario': sc.name, 'task_overrides': ov, 'results': res},
                out / 'inertia.json')

@@ -9,6 +9,7 @@ and the allowable payload range of the task (union of the feasible sets), in par
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass, field
 import math
 import os
@@ -20,6 +21,7 @@ import numpy as np
 from .curves import (
     RATE_FACTOR,
     TORQUE_FACTOR,
+    ConstraintCurves,
     Progress,
     _factor,
     check_lambdas,
@@ -45,33 +47,62 @@ from .results_io import jsonable
 
 
 # --- configuration sweep ---------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)     # arrays: no element-wise ==
+class ConfigurationRecord:
+    """One random initial configuration of a sweep (Section 5.3): IK, MLCC and curves.
+
+    ``q_r``: the IK seed, ``q_ini``: the initial configuration it solves to (Eqs. 22-23) [rad];
+    ``competent``, ``lambda_max``, ``binding`` (constraint kind), ``binding_index``,
+    ``binding_time`` [s], ``mlcc_tau_max`` [N m], ``mlcc_phi_b_max`` [rad] and
+    ``mlcc_evaluations``: its MLCC (Fig. 2); ``feasible_set``: its feasible lambda intervals
+    on the grid refined with a competent lambda_max; ``curves``: its constraint curves.
+    Without an IK solution (``ik_ok`` False) only the first four fields are meaningful.
+    """
+
+    index: int
+    q_r: np.ndarray
+    ik_ok: bool
+    ik_message: str
+    q_ini: np.ndarray | None = None
+    competent: bool = False
+    lambda_max: float = 0.0
+    binding: str = ''
+    binding_index: int = -1
+    binding_time: float = math.nan
+    mlcc_tau_max: float = math.nan
+    mlcc_phi_b_max: float = math.nan
+    mlcc_evaluations: int = 0
+    feasible_set: list[Interval] = field(default_factory=list)
+    curves: ConstraintCurves | None = None
+
+
 def evaluate_configuration(problem: Problem | Any, index: int, q_r: np.ndarray,
                            lambdas: Sequence[float],
                            task_overrides: Mapping[str, Any] | None = None,
                            rate_factor: float = RATE_FACTOR,
-                           torque_factor: float = TORQUE_FACTOR) -> dict[str, Any]:
+                           torque_factor: float = TORQUE_FACTOR) -> ConfigurationRecord:
     """IK from seed q_r, MLCC and constraint curves on this worker's copy of the system.
 
     Top-level and picklable (process pools, dask workers); ``problem`` is a
     :class:`~ffsm_analysis.problem.Problem` or a scenario name/source with ``task_overrides``.
+    ``feasible_set`` is left empty (the sweep fills it in).
     """
     if not isinstance(problem, Problem):
         problem = Problem.from_overrides(problem, task_overrides)
     ik, tracker = problem.solve_seed(q_r)
-    out: dict[str, Any] = {'index': int(index), 'q_r': np.asarray(q_r, dtype=float).copy(),
-                           'ik_ok': tracker is not None, 'ik_message': ik.message}
+    q_r = np.asarray(q_r, dtype=float).copy()
     if tracker is None:
-        return out
+        return ConfigurationRecord(index=int(index), q_r=q_r, ik_ok=False, ik_message=ik.message)
     payload, _, search = problem.resolved()
     m = evaluate_mlcc(tracker, payload, search)
     kind = m.binding[0]
-    out.update(
-        q_ini=ik.q.copy(), competent=bool(m.competent), lambda_max=float(m.lambda_max),
+    return ConfigurationRecord(
+        index=int(index), q_r=q_r, ik_ok=True, ik_message=ik.message, q_ini=ik.q.copy(),
+        competent=bool(m.competent), lambda_max=float(m.lambda_max),
         binding=getattr(kind, 'name', str(kind)).lower(), binding_index=int(m.binding[1]),
         binding_time=float(m.binding[2]), mlcc_tau_max=float(m.tau_max),
         mlcc_phi_b_max=float(m.phi_b_max), mlcc_evaluations=int(m.evaluations),
         curves=curves_of_tracker(tracker, payload, lambdas, rate_factor, torque_factor))
-    return out
 
 
 @dataclass
@@ -83,7 +114,7 @@ class ConfigurationJob:
     rate_factor: float = RATE_FACTOR
     torque_factor: float = TORQUE_FACTOR
 
-    def __call__(self, item: tuple[int, np.ndarray]) -> dict[str, Any]:
+    def __call__(self, item: tuple[int, np.ndarray]) -> ConfigurationRecord:
         index, q_r = item
         return evaluate_configuration(self.problem, index, q_r, self.lambdas,
                                       rate_factor=self.rate_factor,
@@ -98,7 +129,7 @@ class SweepResult:
     seed: int
     n_requested: int
     lambdas: np.ndarray
-    configurations: list[dict[str, Any]]      # IK successes, each with its curves
+    configurations: list[ConfigurationRecord]  # IK successes, each with its curves
     ik_failures: int
     failed_indices: list[int]
     attainable: list[Interval]                # clusters of competent lambda_max values
@@ -114,16 +145,14 @@ class SweepResult:
     @property
     def lambda_max(self) -> np.ndarray:
         """lambda_max of every solved configuration (incompetent ones as 0)."""
-        return np.array([c['lambda_max'] for c in self.configurations], dtype=float)
+        return np.array([c.lambda_max for c in self.configurations], dtype=float)
 
     def to_dict(self, include_curves: bool = True) -> dict[str, Any]:
         """JSON-ready summary (NaN as null, angles in rad)."""
-        confs = []
-        for c in self.configurations:
-            d = {k: v for k, v in c.items() if k != 'curves'}
-            if include_curves:
-                d['curves'] = c['curves']
-            confs.append(d)
+        confs = [jsonable(c) for c in self.configurations]
+        if not include_curves:
+            for d in confs:
+                del d['curves']
         return jsonable({
             'scenario': self.scenario, 'seed': self.seed, 'n_requested': self.n_requested,
             'done': self.done, 'canceled': self.canceled, 'ik_failures': self.ik_failures,
@@ -132,6 +161,13 @@ class SweepResult:
             'task_overrides': self.task_overrides, 'lambdas': self.lambdas,
             'cluster_gap': self.cluster_gap, 'attainable': self.attainable,
             'allowable': self.allowable, 'configurations': confs})
+
+
+def _with_feasible_set(r: ConfigurationRecord, lam: np.ndarray) -> ConfigurationRecord:
+    """``r`` with its feasible set: grid intervals, refined with a competent lambda_max."""
+    ivs = r.curves.intervals
+    return dataclasses.replace(r, feasible_set=add_feasible_point(lam, ivs, r.lambda_max)
+                               if r.competent else list(ivs))
 
 
 def random_seeds(n: int, seed: int, q_min: np.ndarray, q_max: np.ndarray) -> np.ndarray:
@@ -184,7 +220,7 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     seeds = random_seeds(n, seed, sc.system.q_min, sc.system.q_max)
     job = ConfigurationJob(problem, tuple(float(x) for x in lam), rf, tf)
     items = [(i, seeds[i]) for i in range(n)]
-    results: list[dict[str, Any]] = []
+    results: list[ConfigurationRecord] = []
     canceled = False
     for start in range(0, n, chunk):
         try:
@@ -197,16 +233,12 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
         if len(results) < n and cancel is not None and cancel():
             canceled = True
             break
-    solved = [r for r in results if r['ik_ok']]
-    failed = [r['index'] for r in results if not r['ik_ok']]
-    competent = [r['lambda_max'] for r in solved if r['competent']]
-    for r in solved:
-        ivs = r['curves']['intervals']
-        r['feasible_set'] = (add_feasible_point(lam, ivs, r['lambda_max']) if r['competent']
-                             else list(ivs))
-    masks = np.array([r['curves']['feasible'] for r in solved], dtype=bool).reshape(-1, lam.size)
+    solved = [_with_feasible_set(r, lam) for r in results if r.ik_ok]
+    failed = [r.index for r in results if not r.ik_ok]
+    competent = [r.lambda_max for r in solved if r.competent]
+    masks = np.array([r.curves.feasible for r in solved], dtype=bool).reshape(-1, lam.size)
     allowable = allowable_range([feasible_intervals(lam, masks.any(axis=0))]
-                                + [r['feasible_set'] for r in solved]) if solved else []
+                                + [r.feasible_set for r in solved]) if solved else []
     return SweepResult(
         scenario=str(key), seed=seed, n_requested=n, lambdas=lam, configurations=solved,
         ik_failures=len(failed), failed_indices=failed,

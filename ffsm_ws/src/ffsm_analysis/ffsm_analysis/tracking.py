@@ -145,6 +145,22 @@ class TrackingResult:
             'base_attitude': lim.base_attitude_max - np.abs(eul).max(0),
         }
 
+    def family_margins(self) -> dict[str, float]:
+        """Smallest margin per constraint family (Eqs. 17-19) over its *bounded* constraints.
+
+        Only joints/axes with a finite limit count; a family without any (every joint
+        continuous, no rate or torque limit) has margin ``math.inf``, never 0.  NaN only if
+        the run's values are not finite (a singular run).
+        """
+        lim, m = self.limits, self.margins()
+        bounded = {'joint_angle': np.isfinite(lim.q_min) | np.isfinite(lim.q_max),
+                   'joint_rate': np.isfinite(lim.qdot_max),
+                   'joint_torque': np.isfinite(lim.tau_min) | np.isfinite(lim.tau_max),
+                   'base_attitude': np.isfinite(lim.base_attitude_max)}
+        with np.errstate(invalid='ignore'):
+            return {k: float(np.min(m[k][b])) if np.any(b) else math.inf
+                    for k, b in bounded.items()}
+
     def near_boundary(self, kind: ConstraintKind | None = None, index: int = -1) -> bool:
         """Eq. 21 (set S_2): a constraint is within its tolerance of its boundary.
 

@@ -80,18 +80,18 @@ def sweep_serial():
 def test_curves_agree_with_single_runs(variant, curves_ab):
     for name, (_, c) in curves_ab.items():
         tr = tracker(variant, variant.configuration(name))
-        for i, lam in enumerate(c['lambda']):
+        for i, lam in enumerate(c.lambdas):
             full = tr.simulate(variant.payload, lam, early_exit=False)
             quick = tr.simulate(variant.payload, lam, early_exit=True)
-            assert c['feasible'][i] == full.feasible == quick.feasible
-            assert c['tau_max'][i] == pytest.approx(full.tau_max, rel=1e-12)
-            assert c['phi_b_max'][i] == pytest.approx(full.phi_b_max, rel=1e-12)
-            assert c['qdot_max'][i] == pytest.approx(np.abs(full.qdot).max(), rel=1e-12)
-            assert c['joint_angle_margin'][i] == pytest.approx(
+            assert c.feasible[i] == full.feasible == quick.feasible
+            assert c.tau_max[i] == pytest.approx(full.tau_max, rel=1e-12)
+            assert c.phi_b_max[i] == pytest.approx(full.phi_b_max, rel=1e-12)
+            assert c.qdot_max[i] == pytest.approx(np.abs(full.qdot).max(), rel=1e-12)
+            assert c.joint_angle_margin[i] == pytest.approx(
                 full.margins()['joint_angle'].min(), rel=1e-12)
             kind = '' if full.violation is None else full.violation.kind.name.lower()
-            assert c['violation'][i] == kind
-            assert c['status'][i] == ('ok' if full.feasible else 'infeasible')
+            assert c.violation[i] == kind
+            assert c.status[i] == ('ok' if full.feasible else 'infeasible')
 
 
 def test_curves_contain_the_mlcc(curves_ab):
@@ -99,24 +99,24 @@ def test_curves_contain_the_mlcc(curves_ab):
     for name, (mlcc, c) in curves_ab.items():
         lam_max = mlcc.lambda_max
         assert lam_max == pytest.approx(expected[name][0], abs=1e-9)
-        assert contains(c['intervals'], lam_max)
+        assert contains(c.intervals, lam_max)
         # the feasible set on the grid is [0, lambda_max]: feasibility is monotone here
-        assert c['intervals'] == [(0.0, pytest.approx(lam_max))]
-        above = c['lambda'] > lam_max + 1e-12
-        assert not np.any(c['feasible'][above])
-        assert c['violation'][int(np.argmax(above))] == expected[name][1]
+        assert c.intervals == [(0.0, pytest.approx(lam_max))]
+        above = c.lambdas > lam_max + 1e-12
+        assert not np.any(c.feasible[above])
+        assert c.violation[int(np.argmax(above))] == expected[name][1]
         # physics: more payload -> more torque and more base attitude disturbance (Figs. 10-11)
-        assert np.all(np.diff(c['tau_max']) > 0) and np.all(np.diff(c['phi_b_max']) > 0)
+        assert np.all(np.diff(c.tau_max) > 0) and np.all(np.diff(c.phi_b_max) > 0)
 
 
 def test_singular_points_are_labelled_on_the_printed_case(paper):
     c = constraint_curves(paper, 'A', [0.0, 0.02, 0.1, 0.5])
-    assert c['status'][0] == 'ok' and c['status'][1] == 'infeasible'
-    assert c['status'][2:] == ['singular', 'singular']
-    assert np.all(np.isnan(c['tau_max'][2:])) and np.all(np.isnan(c['phi_b_max'][2:]))
-    assert np.all(c['raw']['qdot_max'][2:] > 100 * c['limits']['qdot_max'])
-    assert not np.any(c['feasible'][1:]) and c['intervals'] == [(0.0, 0.0)]
-    assert set(c['status']) <= set(STATUSES)
+    assert c.status[0] == 'ok' and c.status[1] == 'infeasible'
+    assert c.status[2:] == ['singular', 'singular']
+    assert np.all(np.isnan(c.tau_max[2:])) and np.all(np.isnan(c.phi_b_max[2:]))
+    assert np.all(c.raw.qdot_max[2:] > 100 * c.limits.qdot_max)
+    assert not np.any(c.feasible[1:]) and c.intervals == [(0.0, 0.0)]
+    assert set(c.status) <= set(STATUSES)
 
 
 def test_classify_run_flags(variant):
@@ -157,31 +157,31 @@ def test_sweep_matches_independent_evaluation(variant, sweep_serial):
     seeds = random_seeds(N_SWEEP, 1, variant.system.q_min, variant.system.q_max)
     assert np.all(seeds >= variant.system.q_min) and np.all(seeds <= variant.system.q_max)
     assert r.done == N_SWEEP and not r.canceled and r.ik_failures == 0
-    assert [c['index'] for c in r.configurations] == list(range(N_SWEEP))
+    assert [c.index for c in r.configurations] == list(range(N_SWEEP))
     assert [d for d, _, _ in calls] == list(range(1, N_SWEEP + 1))
     assert all(t == N_SWEEP for _, t, _ in calls)
-    competent = [c for c in r.configurations if c['competent']]
+    competent = [c for c in r.configurations if c.competent]
     assert 0 < len(competent) < N_SWEEP and r.incompetent == N_SWEEP - len(competent)
     for c in (r.configurations[0], competent[0]):
-        assert np.array_equal(c['q_r'], seeds[c['index']])
-        ik, tr = solve_seed(variant, seeds[c['index']], FAST)
-        assert np.allclose(ik.q, c['q_ini'])
+        assert np.array_equal(c.q_r, seeds[c.index])
+        ik, tr = solve_seed(variant, seeds[c.index], FAST)
+        assert np.allclose(ik.q, c.q_ini)
         m = evaluate_mlcc(tr, variant.payload, variant.search)
-        assert (m.lambda_max, m.competent) == (c['lambda_max'], c['competent'])
+        assert (m.lambda_max, m.competent) == (c.lambda_max, c.competent)
         for i, lam in enumerate(SWEEP_LAMBDAS):
-            assert c['curves']['feasible'][i] == tr.simulate(variant.payload, lam).feasible
+            assert c.curves.feasible[i] == tr.simulate(variant.payload, lam).feasible
     # seed 1, configuration 11 is infeasible without payload (joint angle limit) but feasible
     # from lambda = 0.2: feasible sets need not start at 0, so the allowable range is a union
     # of the real feasible sets, not of [0, lambda_max]
     c11 = r.configurations[11]
-    assert c11['competent'] and c11['curves']['violation'][0] == 'joint_angle'
-    assert c11['curves']['intervals'][0][0] == pytest.approx(0.2)
+    assert c11.competent and c11.curves.violation[0] == 'joint_angle'
+    assert c11.curves.intervals[0][0] == pytest.approx(0.2)
     for c in r.configurations:                     # union logic against the pieces
-        if c['competent']:
-            assert contains(r.attainable, c['lambda_max'])
-            assert contains(c['feasible_set'], c['lambda_max'])
-            assert contains(r.allowable, c['lambda_max'])
-        for lo, hi in c['curves']['intervals']:
+        if c.competent:
+            assert contains(r.attainable, c.lambda_max)
+            assert contains(c.feasible_set, c.lambda_max)
+            assert contains(r.allowable, c.lambda_max)
+        for lo, hi in c.curves.intervals:
             assert contains(r.allowable, lo) and contains(r.allowable, hi)
     json.dumps(r.to_dict(), allow_nan=False)
 
@@ -194,11 +194,11 @@ def test_sweep_serial_equals_process_pool(sweep_serial):
     assert p.workers == 2
     assert p.attainable == r.attainable and p.allowable == r.allowable
     for a, b in zip(r.configurations, p.configurations, strict=True):
-        assert a['index'] == b['index'] and a['lambda_max'] == b['lambda_max']
-        assert np.array_equal(a['q_ini'], b['q_ini'])
-        assert a['binding'] == b['binding']
+        assert a.index == b.index and a.lambda_max == b.lambda_max
+        assert np.array_equal(a.q_ini, b.q_ini)
+        assert a.binding == b.binding
         for key in ('tau_max', 'phi_b_max', 'feasible'):
-            assert np.array_equal(a['curves'][key], b['curves'][key])
+            assert np.array_equal(getattr(a.curves, key), getattr(b.curves, key))
 
 
 def test_sweep_cancel_ik_failures_and_validation():
@@ -231,19 +231,19 @@ def test_inertia_sensitivity_against_explicit_payloads(variant):
     r = inertia_sensitivity(variant, 'A', None, ks, task_overrides=FAST)
     tr = tracker(variant, q_a, **FAST)
     lam = evaluate_mlcc(tr, variant.payload, variant.search).lambda_max
-    assert r['lambda_source'] == 'mlcc' and r['lambda_value'] == lam
-    assert r['mass'] == pytest.approx(lam * variant.payload.mass)
+    assert r.lambda_source == 'mlcc' and r.lambda_value == lam
+    assert r.mass == pytest.approx(lam * variant.payload.mass)
     p = variant.payload
     for i, k in enumerate(ks):
         # an independently built Payload with the principal moments scaled by k
         explicit = Payload(p.mass, k * p.principal_inertia, p.com, p.rotation, p.coefficients)
         run = tr.simulate(explicit, lam, early_exit=False)
-        assert r['tau_max'][i] == pytest.approx(run.tau_max, rel=1e-9)
-        assert r['phi_b_max'][i] == pytest.approx(run.phi_b_max, rel=1e-9)
-        assert r['feasible'][i] == run.feasible
+        assert r.tau_max[i] == pytest.approx(run.tau_max, rel=1e-9)
+        assert r.phi_b_max[i] == pytest.approx(run.phi_b_max, rel=1e-9)
+        assert r.feasible[i] == run.feasible
     full = tr.simulate(variant.payload, lam, early_exit=False)
-    assert r['tau_max'][-1] == pytest.approx(full.tau_max, rel=1e-12)
-    assert np.all(np.diff(r['tau_max']) > 0)          # less inertia, less torque
+    assert r.tau_max[-1] == pytest.approx(full.tau_max, rel=1e-12)
+    assert np.all(np.diff(r.tau_max) > 0)             # less inertia, less torque
     w = InertiaScaledPayload(p, 0.3)
     assert np.allclose(w.inertia_matrix_of(0.4), 0.3 * p.inertia_matrix_of(0.4))
     assert w.mass_of(0.4) == p.mass_of(0.4) and w.inertia_of(0.0) is None
@@ -260,7 +260,7 @@ def check_png(path, min_bytes=5000):
 
 def test_figures(tmp_path, curves_ab, variant, paper):
     curves = {k: c for k, (_, c) in curves_ab.items()}
-    curves['paper A'] = constraint_curves(paper, 'A', curves['A']['lambda'])   # singular marks
+    curves['paper A'] = constraint_curves(paper, 'A', curves['A'].lambdas)   # singular marks
     files = plot_constraint_curves(curves, tmp_path, 'c')
     files += plot_constraint_curves(curves, tmp_path, 'u', shade='union')
     inert = {'A': inertia_sensitivity(variant, 'A', 0.2, [0.1, 0.5, 1.0], task_overrides=FAST)}
