@@ -75,6 +75,16 @@ def test_second_robot_every_service(second):
     feas = call(second, CheckPayloadFeasibility, ns + '/check_payload_feasibility',
                 _task(CheckPayloadFeasibility.Request(payload_lambda=res.lambda_max))).result
     assert feas.error_code == 0 and feas.feasible
+    # joints 1, 4, 6 are continuous: the joint-angle margin is that of joints 2, 3, 5, taken
+    # independently from the core's joint path and the URDF limits
+    run = TrajectoryTracker(sc.system, sc.task(sc.configuration('A'), dt=1.0),
+                            sc.limits).simulate(sc.payload, res.lambda_max, early_exit=False)
+    lim = sc.limits
+    angle = min(min(run.q[:, j].min() - lim.q_min[j], lim.q_max[j] - run.q[:, j].max())
+                for j in (1, 2, 4))
+    assert 0.0 < angle < math.pi
+    assert feas.margins.joint_angle == pytest.approx(angle, rel=1e-9)
+    assert res.margins.joint_angle == pytest.approx(angle, rel=1e-9)
     ik = call(second, SolveInitialConfiguration, ns + '/solve_initial_configuration',
               SolveInitialConfiguration.Request(q_seed=[0.2, -0.6, 1.1, -0.4, 1.0, 0.3]))
     assert ik.error_code == 0 and ik.success and ik.residual_position < 1e-3

@@ -1,5 +1,9 @@
 # Minimum over the path of (limit - |value|) per constraint family, SI units;
 # negative => violated. Zero-length arrays => not computed.
+# A family margin is the minimum over the joints/axes that have a finite limit.
+# A family with no finite limit at all (e.g. every joint continuous, no angle
+# limit) reports 1.7976931348623157e308 (float64 max, Python sys.float_info.max):
+# unbounded, never 0 (0 means "at the boundary"). No field is ever NaN or inf.
 
 float64 joint_angle     # [rad]
 float64 joint_rate      # [rad/s]

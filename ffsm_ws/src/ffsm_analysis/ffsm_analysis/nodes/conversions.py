@@ -7,6 +7,7 @@ Every validation error is a ``RequestError`` whose message names the offending f
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any
 
 from builtin_interfaces.msg import Duration
@@ -50,6 +51,9 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_search_evaluations=2**62, max_task_samples=2**62,
                           max_polynomial_degree=2**16)
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
+# ConstraintMargins of a family with no finite limit (e.g. only continuous joints): finite, as
+# no NaN/inf leaves a node, and as far from "at the boundary" (0) as a float64 can be.
+UNBOUNDED_MARGIN = sys.float_info.max
 
 
 class IkFailed(RuntimeError):
@@ -439,13 +443,23 @@ def _fl(xs: Any) -> list[float]:
     return [_f(float(x)) for x in np.ravel(xs)]
 
 
+def _margin(x: float) -> float:
+    """A family margin for a message: no finite limit (inf) -> :data:`UNBOUNDED_MARGIN`."""
+    if math.isinf(x):
+        return math.copysign(UNBOUNDED_MARGIN, x)
+    return _f(x)
+
+
 def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
-    """Smallest margins per constraint family and per-joint peaks."""
-    m = res.margins()
+    """Smallest margins per constraint family and per-joint peaks.
+
+    A family margin is the minimum over its constraints with a finite limit; a family without
+    any (every joint continuous) reports :data:`UNBOUNDED_MARGIN`, never 0 ("at the boundary").
+    """
+    m = res.family_margins()
     return ConstraintMargins(
-        joint_angle=_f(m['joint_angle'].min()), joint_rate=_f(m['joint_rate'].min()),
-        joint_torque=_f(m['joint_torque'].min()),
-        base_attitude=_f(m['base_attitude'].min()),
+        joint_angle=_margin(m['joint_angle']), joint_rate=_margin(m['joint_rate']),
+        joint_torque=_margin(m['joint_torque']), base_attitude=_margin(m['base_attitude']),
         per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
         per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
 

@@ -1,0 +1,82 @@
+"""Constraint-family margins with unbounded constraints (continuous joints) and their message.
+
+The shipped ``smallsat_6dof`` arm has continuous joints 1, 4 and 6 (no angle limit): a family
+margin is the minimum over the constraints that have a finite limit, and a family without any
+is reported as float64 max in ``ffsm_msgs/ConstraintMargins``, never 0 ("at the boundary").
+"""
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from ffsm_analysis.config import load_scenario
+from ffsm_analysis.curves import run_point
+from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg
+from ffsm_analysis.tracking import TrajectoryTracker
+
+LAM = 0.1
+BOUNDED = [1, 2, 4]                  # smallsat_6dof joints 2, 3, 5 have angle limits
+
+
+@pytest.fixture(scope='module')
+def sc():
+    return load_scenario('smallsat_6dof')
+
+
+def _run(sc, limits=None):
+    tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('A'), dt=0.5),
+                           limits or sc.limits)
+    return tr, tr.simulate(sc.payload, LAM, early_exit=False)
+
+
+def _all_fields(msg):
+    return [msg.joint_angle, msg.joint_rate, msg.joint_torque, msg.base_attitude,
+            *msg.per_joint_torque_peak, *msg.per_joint_rate_peak]
+
+
+def test_joint_angle_margin_is_over_the_bounded_joints_only(sc):
+    tr, res = _run(sc)
+    lim = sc.limits
+    assert np.all(np.isinf(lim.q_min[[0, 3, 5]])) and np.all(np.isfinite(lim.q_min[BOUNDED]))
+    # independent evidence: the URDF limits of joints 2, 3, 5 against the joint path
+    expected = min(min(res.q[:, j].min() - lim.q_min[j], lim.q_max[j] - res.q[:, j].max())
+                   for j in BOUNDED)
+    assert 0.0 < expected < 3.0
+    fam = res.family_margins()
+    assert fam['joint_angle'] == pytest.approx(expected, rel=1e-12)
+    assert fam['joint_rate'] == pytest.approx(np.min(lim.qdot_max - np.abs(res.qdot).max(0)))
+    msg = margins_to_msg(res)
+    assert msg.joint_angle == pytest.approx(expected, rel=1e-12)
+    assert msg.joint_rate == pytest.approx(fam['joint_rate'], rel=1e-12)
+    assert msg.joint_torque == pytest.approx(fam['joint_torque'], rel=1e-12)
+    assert msg.base_attitude == pytest.approx(fam['base_attitude'], rel=1e-12)
+    assert all(math.isfinite(x) for x in _all_fields(msg))
+    # the constraint curves report the same joint-angle margin
+    assert run_point(tr, sc.payload, LAM).raw.joint_angle_margin == pytest.approx(expected)
+
+
+def test_family_without_a_finite_limit_is_not_at_the_boundary(sc):
+    """All joints continuous, no rate or torque limit: float64 max, not 0, in the message."""
+    n = sc.system.n
+    free = dataclasses.replace(sc.limits, q_min=np.full(n, -np.inf), q_max=np.full(n, np.inf),
+                               qdot_max=np.full(n, np.inf), tau_min=np.full(n, -np.inf),
+                               tau_max=np.full(n, np.inf))
+    _, res = _run(sc, free)
+    assert res.complete and np.all(np.isfinite(res.q)) and np.ptp(res.q[:, 0]) > 1e-3
+    fam = res.family_margins()
+    assert fam['joint_angle'] == fam['joint_rate'] == fam['joint_torque'] == math.inf
+    msg = margins_to_msg(res)
+    assert UNBOUNDED_MARGIN == sys.float_info.max == np.finfo(np.float64).max
+    assert msg.joint_angle == msg.joint_rate == msg.joint_torque == sys.float_info.max
+    # the base attitude limit stays finite: its margin is the ordinary one
+    expected = np.min(free.base_attitude_max - np.abs(res.base_euler).max(0))
+    assert msg.base_attitude == pytest.approx(expected, rel=1e-12)
+    assert abs(msg.base_attitude) < 1.0
+    assert all(math.isfinite(x) for x in _all_fields(msg))
+    # one joint with a single finite side is a bounded family again: its margin counts
+    one = dataclasses.replace(free, q_max=np.r_[res.q[:, 0].max() + 0.25, np.full(n - 1, np.inf)])
+    _, res1 = _run(sc, one)
+    assert margins_to_msg(res1).joint_angle == pytest.approx(0.25, abs=1e-9)
