@@ -7,6 +7,8 @@ Curves use the scenario's own 0.1 s control period (a full run is ~25 ms); the s
 import dataclasses
 import itertools
 import json
+import math
+import pickle
 
 import numpy as np
 import pytest
@@ -15,11 +17,18 @@ from ffsm_analysis.config import load_scenario
 from ffsm_analysis.constraints import ConstraintKind
 from ffsm_analysis.curves import (
     STATUSES,
+    ConstraintCurves,
+    CurvePoint,
     InertiaScaledPayload,
+    LimitLines,
+    PeakCurves,
+    PeakValues,
+    SensitivityResult,
     classify_run,
     constraint_curves,
     inertia_sensitivity,
     lambda_grid,
+    run_point,
 )
 from ffsm_analysis.figures import (
     plot_attainable,
@@ -32,8 +41,14 @@ from ffsm_analysis.intervals import contains
 from ffsm_analysis.mlcc import evaluate_mlcc
 from ffsm_analysis.parallel import ProcessExecutor
 from ffsm_analysis.payload import Payload
+from ffsm_analysis.results_io import jsonable, write_sweep_outputs
 from ffsm_analysis.study import main
-from ffsm_analysis.sweeps import configuration_sweep, random_seeds
+from ffsm_analysis.sweeps import (
+    ConfigurationRecord,
+    configuration_sweep,
+    evaluate_configuration,
+    random_seeds,
+)
 from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'variant_base_inertia'
@@ -41,6 +56,22 @@ FAST = {'dt': 0.5}
 SWEEP_LAMBDAS = np.linspace(0.0, 1.0, 6)
 N_SWEEP = 12
 PNG = b'\x89PNG\r\n\x1a\n'
+
+# The on-disk keys of the JSON files as written before the results became dataclasses.
+SWEEP_KEYS = ['scenario', 'seed', 'n_requested', 'done', 'canceled', 'ik_failures',
+              'failed_indices', 'incompetent', 'workers', 'wall_time_s', 'task_overrides',
+              'lambdas', 'cluster_gap', 'attainable', 'allowable', 'configurations']
+CONFIGURATION_KEYS = ['index', 'q_r', 'ik_ok', 'ik_message', 'q_ini', 'competent', 'lambda_max',
+                      'binding', 'binding_index', 'binding_time', 'mlcc_tau_max',
+                      'mlcc_phi_b_max', 'mlcc_evaluations', 'feasible_set', 'curves']
+SERIES_KEYS = ['lambda', 'phi_b_max', 'tau_max', 'qdot_max', 'joint_angle_margin', 'feasible',
+               'status', 'violation', 'violation_time', 'raw', 'limits']
+CURVES_KEYS = [*SERIES_KEYS, 'intervals', 'q_ini']
+INERTIA_KEYS = [*SERIES_KEYS, 'coefficient', 'lambda_value', 'lambda_source', 'mass', 'q_ini']
+RAW_KEYS = ['phi_b_max', 'tau_max', 'qdot_max', 'joint_angle_margin']
+LIMIT_KEYS = ['phi_b_max', 'tau_max', 'qdot_max']
+CSV_HEADER = ('configuration,lambda,phi_b_max_deg,tau_max_Nm,qdot_max_deg_s,'
+              'joint_angle_margin_deg,feasible,status,violation')
 
 
 @pytest.fixture(scope='module')
@@ -201,6 +232,72 @@ def test_sweep_serial_equals_process_pool(sweep_serial):
             assert np.array_equal(getattr(a.curves, key), getattr(b.curves, key))
 
 
+def test_sweep_json_and_csv_keep_their_keys(sweep_serial, tmp_path):
+    """Users' files do not change: the keys of sweep.json and the CSV header are the old ones."""
+    r, _ = sweep_serial
+    write_sweep_outputs(r, tmp_path)
+    data = json.loads((tmp_path / 'sweep.json').read_text())
+    assert list(data) == SWEEP_KEYS
+    assert data['done'] == N_SWEEP and len(data['configurations']) == N_SWEEP
+    for d, c in zip(data['configurations'], r.configurations, strict=True):
+        assert list(d) == CONFIGURATION_KEYS
+        assert list(d['curves']) == CURVES_KEYS
+        assert list(d['curves']['raw']) == RAW_KEYS
+        assert list(d['curves']['limits']) == LIMIT_KEYS
+        # ... holding the record's values (NaN as null)
+        assert (d['index'], d['lambda_max'], d['binding']) == (c.index, c.lambda_max, c.binding)
+        assert d['ik_ok'] is True and d['q_ini'] == c.q_ini.tolist()
+        assert d['feasible_set'] == [list(iv) for iv in c.feasible_set]
+        assert d['curves']['lambda'] == SWEEP_LAMBDAS.tolist()
+        assert d['curves']['feasible'] == c.curves.feasible.tolist()
+        assert d['curves']['status'] == c.curves.status
+        assert d['curves']['violation_time'] == [None if math.isnan(t) else t
+                                                 for t in c.curves.violation_time]
+        assert d['curves']['limits']['qdot_max'] == c.curves.limits.qdot_max
+        assert d['curves']['intervals'] == [list(iv) for iv in c.curves.intervals]
+    summary = r.to_dict(include_curves=False)
+    assert [list(d) for d in summary['configurations']] == [CONFIGURATION_KEYS[:-1]] * N_SWEEP
+    rows = (tmp_path / 'sweep_curves.csv').read_text().splitlines()
+    assert rows[0] == CSV_HEADER and len(rows) == 1 + N_SWEEP * SWEEP_LAMBDAS.size
+    assert rows[1].startswith('#0,0,')
+
+
+def test_results_round_trip_through_pickle(sweep_serial, curves_ab, variant):
+    """Process pools and dask workers send the records back pickled."""
+    r, _ = sweep_serial
+    inert = inertia_sensitivity(variant, 'A', 0.2, [0.5, 1.0], task_overrides=FAST)
+    point = run_point(tracker(variant, variant.configuration('A'), **FAST), variant.payload, 0.1)
+    far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST}
+    failed = evaluate_configuration(SCEN, 7, np.zeros(variant.system.n), [0.0, 0.5], far)
+    assert not failed.ik_ok and failed.curves is None and failed.q_ini is None
+    assert failed.index == 7 and failed.ik_message and not failed.competent
+    objs = {ConfigurationRecord: [r.configurations[0], r.configurations[11], failed],
+            ConstraintCurves: [curves_ab['A'][1], r.configurations[3].curves],
+            SensitivityResult: [inert], CurvePoint: [point], type(r): [r]}
+    for cls, items in objs.items():
+        for obj in items:
+            assert type(obj) is cls and dataclasses.is_dataclass(obj)
+            back = pickle.loads(pickle.dumps(obj))
+            assert type(back) is cls and back is not obj
+            assert jsonable(back) == jsonable(obj) and json.dumps(jsonable(back))
+    c = pickle.loads(pickle.dumps(curves_ab['B'][1]))
+    assert isinstance(c.raw, PeakCurves) and isinstance(c.limits, LimitLines)
+    assert np.array_equal(c.tau_max, curves_ab['B'][1].tau_max) and c.intervals
+    assert pickle.loads(pickle.dumps(point)).raw == point.raw   # scalar fields: equality
+
+
+def test_curve_point_reports_no_values_at_singular_points(paper):
+    tr = tracker(paper, paper.configuration('A'))
+    ok, sing = (run_point(tr, paper.payload, lam) for lam in (0.0, 0.5))
+    assert isinstance(ok.raw, PeakValues) and ok.status == 'ok' and ok.values == ok.raw
+    assert ok.violation == '' and math.isnan(ok.violation_time) and ok.lam == 0.0
+    assert sing.status == 'singular' and not sing.feasible and sing.violation
+    assert all(math.isnan(getattr(sing.values, k)) for k in RAW_KEYS)
+    assert sing.raw.qdot_max > 100 * tr.limits.qdot_max.min()     # measured, kept in raw
+    full = tr.simulate(paper.payload, 0.0, early_exit=False)
+    assert ok.raw.tau_max == full.tau_max and ok.raw.phi_b_max == full.phi_b_max
+
+
 def test_sweep_cancel_ik_failures_and_validation():
     # cancel() is polled before every configuration: the third poll stops the sweep after two.
     polls = itertools.chain([False, False], itertools.repeat(True))
@@ -284,16 +381,28 @@ def test_cli_runs_and_writes_outputs(tmp_path, capsys):
     assert 'A: lambda_max' in capsys.readouterr().out
     data = json.loads((out / 'curves.json').read_text())
     assert len(data['curves']['A']['lambda']) == 6
+    assert list(data) == ['scenario', 'task_overrides', 'summary', 'curves']
+    assert list(data['curves']['A']) == CURVES_KEYS
+    assert list(data['summary']['A']) == ['lambda_max', 'competent', 'binding', 'intervals',
+                                          'singular_points']
+    assert (out / 'curves.csv').read_text().splitlines()[0] == CSV_HEADER
     assert len((out / 'curves.csv').read_text().splitlines()) == 7
     check_png(out / 'curves_fig10_phi_b_max.png')
     assert main(['sweep', '--configurations', '2', '--workers', '1', *common]) == 0
     text = capsys.readouterr().out
     assert 'attainable lambda_max' in text and 'allowable payload range' in text
-    assert json.loads((out / 'sweep.json').read_text())['done'] == 2
+    sweep = json.loads((out / 'sweep.json').read_text())
+    assert sweep['done'] == 2 and list(sweep) == SWEEP_KEYS
+    assert [list(c) for c in sweep['configurations']] == [CONFIGURATION_KEYS] * 2
     check_png(out / 'sweep_attainable.png')
     assert main(['inertia', '--configuration', 'B', '--lambda', '0.3', '--coefficients',
                  '0.1', '1', *common]) == 0
     check_png(out / 'inertia_fig13_tau_max.png')
+    inert = json.loads((out / 'inertia.json').read_text())
+    assert list(inert) == ['scenario', 'task_overrides', 'results']
+    assert list(inert['results']['B']) == INERTIA_KEYS
+    assert list(inert['results']['B']['raw']) == RAW_KEYS
+    assert inert['results']['B']['coefficient'] == [0.1, 1.0]
 
 
 @pytest.mark.parametrize('argv, message', [
