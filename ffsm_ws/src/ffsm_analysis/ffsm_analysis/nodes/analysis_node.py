@@ -372,10 +372,7 @@ class AnalysisNode(Node):
                                         task_overrides=overrides)
             finally:
                 executor.close(terminate=self._stopping.is_set())
-            result.lambda_max = [float(c.lambda_max) for c in r.configurations]
-            result.interval_lower = [float(lo) for lo, _ in r.attainable]
-            result.interval_upper = [float(hi) for _, hi in r.attainable]
-            result.configurations_done = len(r.configurations) + r.ik_failures
+            cv.sweep_to_result(r, result)
             write_sweep_outputs(r, out_dir)
             result.output_dir = str(out_dir)
             if r.canceled:

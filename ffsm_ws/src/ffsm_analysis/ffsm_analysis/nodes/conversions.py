@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Inertia, Pose, Quaternion, Transform, Twist
@@ -38,6 +38,9 @@ from ..mlcc import MlccResult as CoreMlcc
 from ..mlcc import SearchSettings
 from ..payload import Payload
 from ..tracking import AXIS_NAMES, TrackingMode, TrackingResult, TrackingTask
+
+if TYPE_CHECKING:
+    from ..sweeps import SweepResult
 
 
 class RequestError(ValueError):
@@ -534,4 +537,18 @@ def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
     out.margins = margins_to_msg(res)
     if include_motion:
         out.motion = motion_to_msg(res, joint_names)
+    return out
+
+
+def sweep_to_result(r: SweepResult, out: Any) -> Any:
+    """Configuration sweep -> the fields of an ``AnalyzeCapacity.Result`` ``out`` (returned).
+
+    ``lambda_max``: one per solved configuration (0 if incompetent), ``interval_lower`` /
+    ``interval_upper``: the attainable lambda_max ranges, ``configurations_done``: solved plus
+    IK failures.
+    """
+    out.lambda_max = [_f(c.lambda_max) for c in r.configurations]
+    out.interval_lower = [_f(lo) for lo, _ in r.attainable]
+    out.interval_upper = [_f(hi) for _, hi in r.attainable]
+    out.configurations_done = len(r.configurations) + r.ik_failures
     return out

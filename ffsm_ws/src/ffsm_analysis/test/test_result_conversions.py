@@ -1,8 +1,9 @@
-"""Constraint-family margins with unbounded constraints (continuous joints) and their message.
+"""Core results -> messages: constraint-family margins and the AnalyzeCapacity result.
 
-The shipped ``smallsat_6dof`` arm has continuous joints 1, 4 and 6 (no angle limit): a family
-margin is the minimum over the constraints that have a finite limit, and a family without any
-is reported as float64 max in ``ffsm_msgs/ConstraintMargins``, never 0 ("at the boundary").
+Margins: the shipped ``smallsat_6dof`` arm has continuous joints 1, 4 and 6 (no angle limit):
+a family margin is the minimum over the constraints that have a finite limit, and a family
+without any is reported as float64 max in ``ffsm_msgs/ConstraintMargins``, never 0 ("at the
+boundary").
 """
 
 import dataclasses
@@ -14,8 +15,11 @@ import pytest
 
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.curves import run_point
-from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg
+from ffsm_analysis.intervals import contains
+from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg, sweep_to_result
+from ffsm_analysis.sweeps import configuration_sweep
 from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_msgs.action import AnalyzeCapacity
 
 LAM = 0.1
 BOUNDED = [1, 2, 4]                  # smallsat_6dof joints 2, 3, 5 have angle limits
@@ -80,3 +84,19 @@ def test_family_without_a_finite_limit_is_not_at_the_boundary(sc):
     one = dataclasses.replace(free, q_max=np.r_[res.q[:, 0].max() + 0.25, np.full(n - 1, np.inf)])
     _, res1 = _run(sc, one)
     assert margins_to_msg(res1).joint_angle == pytest.approx(0.25, abs=1e-9)
+
+
+def test_sweep_to_analyze_capacity_result():
+    r = configuration_sweep('variant_base_inertia', 12, 1, [0.0, 0.5, 1.0],
+                            task_overrides={'dt': 0.5})
+    assert len(r.configurations) == 12 and r.attainable and 0 < r.incompetent < 12
+    out = sweep_to_result(r, AnalyzeCapacity.Result())
+    assert isinstance(out, AnalyzeCapacity.Result) and out.configurations_done == 12
+    assert list(out.lambda_max) == [c.lambda_max for c in r.configurations]
+    assert list(zip(out.interval_lower, out.interval_upper, strict=True)) == r.attainable
+    for c, lam in zip(r.configurations, out.lambda_max, strict=True):
+        assert (lam > 0.0) == c.competent and (not c.competent or contains(r.attainable, lam))
+    far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], 'dt': 0.5}
+    f = sweep_to_result(configuration_sweep('variant_base_inertia', 2, 1, [0.0, 0.5],
+                                            task_overrides=far), AnalyzeCapacity.Result())
+    assert f.configurations_done == 2 and list(f.lambda_max) == [] and list(f.interval_lower) == []
