@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 import math
 import os
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -158,6 +158,9 @@ class SensitivityResult(PeakSeries):
     q_ini: np.ndarray
 
 
+_S = TypeVar('_S', bound=PeakSeries)
+
+
 # --- helpers ---------------------------------------------------------------------------------
 def lambda_grid(points: int = 51, upper: float = 1.0) -> np.ndarray:
     """``points`` equally spaced coefficients on [0, upper]."""
@@ -254,20 +257,20 @@ def run_point(tracker: TrajectoryTracker, payload: Any, lam: float,
                       violation_time=math.nan if v is None else float(v.time), raw=raw)
 
 
-def _collect(points: Sequence[CurvePoint], lambdas: np.ndarray,
-             limits: ConstraintLimits) -> dict[str, Any]:
-    """The :class:`PeakSeries` fields of ``points`` (keyword arguments of a subclass)."""
+def _series(cls: type[_S], points: Sequence[CurvePoint], lambdas: np.ndarray,
+            limits: ConstraintLimits, **extra: Any) -> _S:
+    """A :class:`PeakSeries` subclass ``cls`` of ``points``, with its own fields ``extra``."""
     def column(name: str, masked: bool) -> np.ndarray:
         return np.array([getattr(p.values if masked else p.raw, name) for p in points],
                         dtype=float)
 
-    return dict(
+    return cls(
         lambdas=lambdas.copy(), **{k: column(k, True) for k in CURVE_VALUES},
         feasible=np.array([p.feasible for p in points], dtype=bool),
         status=[p.status for p in points], violation=[p.violation for p in points],
         violation_time=np.array([p.violation_time for p in points], dtype=float),
         raw=PeakCurves(**{k: column(k, False) for k in CURVE_VALUES}),
-        limits=LimitLines.of(limits))
+        limits=LimitLines.of(limits), **extra)
 
 
 def curves_of_tracker(tracker: TrajectoryTracker, payload: Any, lambdas: Sequence[float],
@@ -277,9 +280,9 @@ def curves_of_tracker(tracker: TrajectoryTracker, payload: Any, lambdas: Sequenc
     lam = check_lambdas(lambdas)
     rf, tf = _factor(rate_factor, 'rate_factor'), _factor(torque_factor, 'torque_factor')
     pts = [run_point(tracker, payload, x, rf, tf) for x in lam]
-    cols = _collect(pts, lam, tracker.limits)
-    return ConstraintCurves(**cols, intervals=feasible_intervals(lam, cols['feasible']),
-                            q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
+    return _series(ConstraintCurves, pts, lam, tracker.limits,
+                   intervals=feasible_intervals(lam, [p.feasible for p in pts]),
+                   q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
 
 
 def constraint_curves(scenario: Any, q_ini: Any, lambdas: Sequence[float], *,
@@ -362,7 +365,7 @@ def inertia_sensitivity(scenario: Any, q_ini: Any, lam: float | None = None,
     if ks.ndim != 1 or ks.size == 0 or not np.all(np.isfinite(ks)) or np.any(ks < 0.0):
         raise ValueError('coefficients: expected a non-empty list of finite numbers >= 0')
     pts = [run_point(tracker, InertiaScaledPayload(sc.payload, k), lam, rf, tf) for k in ks]
-    return SensitivityResult(**_collect(pts, np.full(ks.size, lam), tracker.limits),
-                             coefficient=ks, lambda_value=lam, lambda_source=source,
-                             mass=float(sc.payload.mass_of(lam)),
-                             q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
+    return _series(SensitivityResult, pts, np.full(ks.size, lam), tracker.limits,
+                   coefficient=ks, lambda_value=lam, lambda_source=source,
+                   mass=float(sc.payload.mass_of(lam)),
+                   q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
