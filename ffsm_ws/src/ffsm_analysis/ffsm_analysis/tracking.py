@@ -170,6 +170,21 @@ class TrackingResult:
         """Per family (message name): per joint/axis ``limit - peak`` (SI; negative = violated)."""
         return {f.name: f.margin(self.series(f.quantity)) for f in self.families()}
 
+    def family_margins(self) -> dict[str, float]:
+        """Smallest margin per active constraint family over its *bounded* constraints.
+
+        Only joints/axes with a finite limit count; a family without any (every joint
+        continuous, no rate or torque limit) has margin ``math.inf``, never 0.  NaN only if
+        the run's values are not finite (a singular run).
+        """
+        out = {}
+        for f in self.families():
+            m = f.margin(self.series(f.quantity))
+            bounded = m[~np.isposinf(m)]
+            with np.errstate(invalid='ignore'):
+                out[f.name] = float(np.min(bounded)) if bounded.size else math.inf
+        return out
+
     def near_boundary(self, kind: ConstraintKind | None = None, index: int = -1) -> bool:
         """Eq. 21 (set S_2): a constraint is within its tolerance of its boundary.
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Inertia, Pose, Quaternion, Transform, Twist
@@ -41,6 +41,9 @@ from ..redundancy import SCHEMES
 from ..tracking import TrackingMode, TrackingResult, TrackingTask
 from ..trajectory import EeTrajectory, TaskError
 
+if TYPE_CHECKING:
+    from ..sweeps import SweepResult
+
 
 class RequestError(ValueError):
     """A request field is invalid; the message names it."""
@@ -53,6 +56,9 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_search_evaluations=2**62, max_task_samples=2**62,
                           max_polynomial_degree=2**16, max_trajectory_points=2**32)
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
+# ConstraintMargins of a family with no finite limit (e.g. only continuous joints): finite, as
+# no NaN/inf leaves a node, and as far from "at the boundary" (0) as a float64 can be.
+UNBOUNDED_MARGIN = sys.float_info.max
 
 
 class IkFailed(RuntimeError):
@@ -529,25 +535,27 @@ def _fl(xs: Any) -> list[float]:
     return [_f(float(x)) for x in np.ravel(xs)]
 
 
-NO_LIMIT = sys.float_info.max     # margin of a family without a (finite) limit
-
-
-def _margin(values: np.ndarray) -> float:
-    """Smallest finite margin; :data:`NO_LIMIT` when no constraint of the family has a limit."""
-    finite = values[np.isfinite(values)]
-    return float(finite.min()) if finite.size else NO_LIMIT
+def _margin(x: float) -> float:
+    """A family margin for a message: no finite limit (inf) -> :data:`UNBOUNDED_MARGIN`."""
+    if math.isinf(x):
+        return math.copysign(UNBOUNDED_MARGIN, x)
+    return _f(x)
 
 
 def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
-    """Smallest margins per constraint family (off / unbounded: NO_LIMIT) and per-joint peaks."""
-    m = res.margins()
-    ee = m.get('ee_tracking_error', np.full(2, np.inf))
+    """Smallest margins per constraint family and per-joint peaks.
+
+    A family margin is the minimum over its constraints with a finite limit; a family without
+    any (every joint continuous) or switched off (base rate, end-effector error) reports
+    :data:`UNBOUNDED_MARGIN`, never 0 ("at the boundary").
+    """
+    m = res.family_margins()
+    ee = res.margins().get('ee_tracking_error', np.full(2, np.inf))
     return ConstraintMargins(
         joint_angle=_margin(m['joint_angle']), joint_rate=_margin(m['joint_rate']),
-        joint_torque=_margin(m['joint_torque']),
-        base_attitude=_margin(m['base_attitude']),
-        base_rate=_margin(m.get('base_rate', np.full(1, np.inf))),
-        ee_position_error=_margin(ee[:1]), ee_orientation_error=_margin(ee[1:]),
+        joint_torque=_margin(m['joint_torque']), base_attitude=_margin(m['base_attitude']),
+        base_rate=_margin(m.get('base_rate', math.inf)),
+        ee_position_error=_margin(float(ee[0])), ee_orientation_error=_margin(float(ee[1])),
         per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
         per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
 
@@ -622,4 +630,18 @@ def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
     out.margins = margins_to_msg(res)
     if include_motion:
         out.motion = motion_to_msg(res, joint_names)
+    return out
+
+
+def sweep_to_result(r: SweepResult, out: Any) -> Any:
+    """Configuration sweep -> the fields of an ``AnalyzeCapacity.Result`` ``out`` (returned).
+
+    ``lambda_max``: one per solved configuration (0 if incompetent), ``interval_lower`` /
+    ``interval_upper``: the attainable lambda_max ranges, ``configurations_done``: solved plus
+    IK failures.
+    """
+    out.lambda_max = [_f(c.lambda_max) for c in r.configurations]
+    out.interval_lower = [_f(lo) for lo, _ in r.attainable]
+    out.interval_upper = [_f(hi) for _, hi in r.attainable]
+    out.configurations_done = len(r.configurations) + r.ik_failures
     return out
