@@ -62,7 +62,8 @@ def test_readme_commands_found():
     launches = [c for c in cmds if c.startswith('ros2 launch ')]
     assert launches[0] == 'ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia'
     assert len(launches) == 2 and 'namespace:=mine' in launches[1]     # "Analyze your own robot"
-    assert len(cmds) >= 12, cmds
+    assert len(cmds) >= 14, cmds
+    assert sum('ee_trajectory' in c for c in cmds) == 1
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
@@ -76,6 +77,8 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
         assert lam > 0.1, out[-2000:]
         if 'include_motion: true' in cmd:
             assert 'JointTrajectoryPoint(' in out
+        if 'base_rate_max' in cmd:
+            assert "kind_name='base_rate'" in out, out[-2000:]
     elif '/ffsm/check_payload_feasibility' in cmd:
         assert 'feasible=True' in out, out[-2000:]
     elif '/ffsm/solve_initial_configuration' in cmd:

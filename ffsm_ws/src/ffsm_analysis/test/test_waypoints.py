@@ -133,3 +133,18 @@ def test_yaml_trajectory_and_problem_ik_target(sc):
     far = Problem.from_overrides('variant_base_inertia', {'ee_trajectory': shifted(traj)})
     with pytest.raises(TaskError, match='the IK target'):
         Problem(far.source, far.task, sc.ee_pose_ini).validate()
+
+
+def test_shipped_waypoint_scenario():
+    """config/variant_waypoints.yaml: the YAML trajectory through its via point, MLCC from A."""
+    wp = load_scenario('variant_waypoints')
+    traj = wp.ee_trajectory
+    assert traj is not None and traj.times.tolist() == [0.0, 40.0, 80.0]
+    tr = TrajectoryTracker(wp.system, wp.task(wp.configuration('A')), wp.limits)
+    via = tr.path.position[400]
+    np.testing.assert_allclose(via, [-3.0, -7.6, 6.3], atol=1e-12)
+    line = load_scenario('variant_base_inertia')
+    straight = TrajectoryTracker(line.system, line.task(line.configuration('A')), line.limits)
+    assert np.linalg.norm(straight.path.position[400] - via) > 0.3     # not the straight line
+    r = evaluate_mlcc(tr, wp.payload, wp.search)
+    assert r.competent and r.motion.complete and 0.0 < r.lambda_max < 1.0
