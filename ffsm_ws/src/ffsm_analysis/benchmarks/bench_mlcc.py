@@ -5,7 +5,9 @@ Run from the package root (or ``make bench BENCH=bench_mlcc``)::
     python benchmarks/bench_mlcc.py [--scenario paper variant_base_inertia] [--repeat 5]
 
 The reference is :mod:`ffsm_analysis.reference`: ``np.linalg.pinv`` per step, the class-level
-Jacobian and inverse dynamics, no early exit.  Both must give the same lambda_max.
+Jacobian and inverse dynamics, no early exit.  Both must give the same lambda_max.  The fast loop
+is the compiled kernel when it is built (``FFSM_KERNEL=python`` for the Python loop);
+``bench_kernel.py`` shows both side by side.
 """
 
 from __future__ import annotations

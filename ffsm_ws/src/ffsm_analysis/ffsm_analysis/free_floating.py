@@ -64,6 +64,7 @@ class FreeFloatingManipulator:
         self.unbounded = (np.zeros(self.n, dtype=bool) if unbounded is None
                           else np.asarray(unbounded, dtype=bool).copy())
         self.payload_lambda = 0.0
+        self._composites: dict[bytes, pin.Inertia] = {}
 
     # --- payload (Eq. 5) -------------------------------------------------------------------
     def set_payload(self, payload: Payload | None, lam: float = 1.0) -> None:
@@ -72,9 +73,18 @@ class FreeFloatingManipulator:
         if inertia is None:
             self.model.inertias[self.last_joint] = self.link_inertia.copy()
         else:
-            li = self.link_inertia
-            self.model.inertias[self.last_joint] = composite_body(
-                li.mass, li.lever, li.inertia, inertia.mass, inertia.lever, inertia.inertia)
+            # The composite body (Eq. 5, validated) depends only on the payload's spatial
+            # inertia at lam: a line search revisits the same values, so it is kept by value.
+            key = inertia.toDynamicParameters().tobytes()
+            body = self._composites.get(key)
+            if body is None:
+                li = self.link_inertia
+                body = composite_body(li.mass, li.lever, li.inertia, inertia.mass, inertia.lever,
+                                      inertia.inertia)
+                if len(self._composites) >= 512:
+                    self._composites.clear()
+                self._composites[key] = body
+            self.model.inertias[self.last_joint] = body
         self.payload_lambda = lam if payload is not None else 0.0
 
     # --- configuration helpers -------------------------------------------------------------

@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
+from . import kernel
 from .constraints import (
     AXIS_NAMES,
     Constraint,
@@ -312,7 +313,13 @@ class TrajectoryTracker:
         violation = None
         done = 0
         block_start = 0
-        for i in range(k_tot):
+        # --- issue #13 hook: the compiled motion kernel takes the sample loop when kernel.py
+        # says so (open-loop pose tracking); None: the Python loop below, the reference. ---
+        fast = kernel.block_motion(self, checker, q, early_exit, qfull, v_arr, m_arr, h_arr)
+        if fast is not None:
+            violation, done, block_start, q = fast
+        # --- end of hook ---
+        for i in range(k_tot if fast is None else 0):
             qfull[i] = q
             m = pin.crba(model, data, q)
             jac = pin.computeFrameJacobian(model, data, q, ee_frame, LWA)

@@ -1,0 +1,260 @@
+"""Compiled motion kernel (issue #13) against the Python loop, the reference formulation."""
+
+import dataclasses
+import json
+import os
+
+import numpy as np
+import pytest
+
+from ffsm_analysis import kernel
+from ffsm_analysis.config import load_scenario
+from ffsm_analysis.constraints import ConstraintKind
+from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.reference import reference_run
+from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
+
+needs_ext = pytest.mark.skipif(
+    not kernel.available(),
+    reason='ffsm_kernel extension not built (colcon package ffsm_kernel): nothing to compare')
+
+SCENARIOS = ('paper', 'variant_base_inertia')
+
+
+@pytest.fixture(scope='module')
+def scenarios():
+    return {name: load_scenario(name) for name in SCENARIOS}
+
+
+def tracker(sc, conf, **kw):
+    return TrajectoryTracker(sc.system, sc.task(sc.configuration(conf), **kw), sc.limits)
+
+
+def run(monkeypatch, which, fn, *args, **kw):
+    monkeypatch.setenv('FFSM_KERNEL', which)
+    try:
+        return fn(*args, **kw)
+    finally:
+        monkeypatch.delenv('FFSM_KERNEL')
+
+
+FIELDS = ('q', 'qdot', 'qddot', 'base', 'base_euler', 'base_twist_local')
+
+
+def assert_same_motion(a, b, samples=None, tau_rtol=1e-9):
+    k = samples or a.times.size
+    assert a.times.size == b.times.size
+    for f in FIELDS:
+        x, y = getattr(a, f)[:k], getattr(b, f)[:k]
+        assert np.allclose(x, y, rtol=0.0, atol=1e-9), f
+    scale = max(np.abs(a.tau[:k]).max(), 1.0)
+    assert np.allclose(a.tau[:k], b.tau[:k], rtol=tau_rtol, atol=1e-9 * scale)
+
+
+@needs_ext
+@pytest.mark.parametrize('name', SCENARIOS)
+@pytest.mark.parametrize('conf', ('A', 'B'))
+def test_mlcc_identical_on_both_paths(monkeypatch, scenarios, name, conf):
+    sc = scenarios[name]
+    tr = tracker(sc, conf)
+    py = run(monkeypatch, 'python', evaluate_mlcc, tr, sc.payload, sc.search)
+    cc = run(monkeypatch, 'compiled', evaluate_mlcc, tr, sc.payload, sc.search)
+    assert cc.lambda_max == py.lambda_max
+    assert cc.evaluations == py.evaluations and cc.refinements == py.refinements
+    assert [e.lam for e in cc.trace] == [e.lam for e in py.trace]
+    assert [e.feasible for e in cc.trace] == [e.feasible for e in py.trace]
+    assert cc.binding[:2] == py.binding[:2]
+    assert cc.binding[2] == py.binding[2]
+    assert_same_motion(cc.motion, py.motion)
+    # Every early-exit run of the search stops at the same violation on both paths.
+    for e_py, e_cc in zip(py.trace, cc.trace, strict=True):
+        v_py, v_cc = e_py.detail.violation, e_cc.detail.violation
+        assert (v_py is None) == (v_cc is None)
+        if v_py is not None:
+            assert (v_cc.kind, v_cc.index, v_cc.time) == (v_py.kind, v_py.index, v_py.time)
+            assert v_cc.value == pytest.approx(v_py.value, rel=1e-9, abs=1e-12)
+
+
+@needs_ext
+@pytest.mark.parametrize('name', SCENARIOS)
+@pytest.mark.parametrize('conf', ('A', 'B'))
+def test_early_exit_runs_identical(monkeypatch, scenarios, name, conf):
+    """Early-exit runs over lambda: same violation, same stop sample (array length), same arrays.
+
+    The kernel path checks longer blocks and bisects the one with a violation, the Python loop
+    checks every CHECK_BLOCK samples; both must stop at the end of the same Python block.
+    """
+    sc = scenarios[name]
+    tr = tracker(sc, conf)
+    lengths = set()
+    for lam in np.linspace(0.0, 1.0, 26):
+        py = run(monkeypatch, 'python', tr.simulate, sc.payload, float(lam))
+        cc = run(monkeypatch, 'compiled', tr.simulate, sc.payload, float(lam))
+        assert cc.times.size == py.times.size
+        assert (cc.feasible, cc.complete) == (py.feasible, py.complete)
+        assert (py.violation is None) == (cc.violation is None)
+        if py.violation is not None:
+            assert (cc.violation.kind, cc.violation.index, cc.violation.time) == (
+                py.violation.kind, py.violation.index, py.violation.time)
+        assert_same_motion(cc, py)
+        lengths.add(py.times.size)
+    assert len(lengths) > 1          # the sweep stops at different blocks
+
+
+@needs_ext
+@pytest.mark.parametrize('conf', ('A', 'B'))
+def test_full_run_equals_python_loop_variant(monkeypatch, scenarios, conf):
+    sc = scenarios['variant_base_inertia']
+    tr = tracker(sc, conf)
+    for lam in (0.0, 0.3, 1.0):
+        py = run(monkeypatch, 'python', tr.simulate, sc.payload, lam,
+                 early_exit=False)
+        cc = run(monkeypatch, 'compiled', tr.simulate, sc.payload, lam,
+                 early_exit=False)
+        assert py.complete and cc.complete
+        assert cc.feasible == py.feasible
+        assert_same_motion(cc, py)
+
+
+@needs_ext
+@pytest.mark.parametrize('conf', ('A', 'B'))
+def test_full_run_paper_up_to_the_near_singular_passage(monkeypatch, scenarios, conf):
+    """The printed arm's path passes J* with sigma_min ~ 1e-2 (A near t = 64 s, B near 55 s).
+
+    There rounding differences of 1e-16 grow to O(1): the Python loop and the reference
+    formulation (pinv) separate at the same samples as the kernel and the Python loop.  The
+    motions agree to 1e-9 before it, and the two formulations' separation is of the same size.
+    """
+    sc = scenarios['paper']
+    tr = tracker(sc, conf)
+    py = run(monkeypatch, 'python', tr.simulate, sc.payload, 0.1, early_exit=False)
+    cc = run(monkeypatch, 'compiled', tr.simulate, sc.payload, 0.1, early_exit=False)
+    ref = reference_run(tr, sc.payload, 0.1)
+    k = 500
+    assert_same_motion(cc, py, samples=k)
+    assert np.abs(py.q[:k] - ref['q'][:k]).max() < 1e-9
+    d_kernel = np.abs(cc.q - py.q).max(axis=1)
+    d_ref = np.abs(ref['q'] - py.q).max(axis=1)
+    first_kernel = int(np.argmax(d_kernel > 1e-9))
+    first_ref = int(np.argmax(d_ref > 1e-9))
+    assert first_kernel > k and first_ref > k
+    assert abs(first_kernel - first_ref) <= 5
+
+
+@needs_ext
+def test_singularity_reported_on_both_paths(monkeypatch):
+    """An indefinite H_b (base mass made negative): both paths stop at t = 0 as singular."""
+    sc = load_scenario('variant_base_inertia')          # own copy: its model is changed here
+    m = sc.system.model
+    base = m.inertias[1].copy()
+    base.mass = -100.0 * base.mass
+    m.inertias[1] = base
+    tr = tracker(sc, 'A')
+    for early_exit in (True, False):
+        py = run(monkeypatch, 'python', tr.simulate, sc.payload, 0.2, early_exit)
+        cc = run(monkeypatch, 'compiled', tr.simulate, sc.payload, 0.2, early_exit)
+        assert py.violation.kind == ConstraintKind.SINGULARITY
+        assert (cc.violation.kind, cc.violation.time) == (py.violation.kind, 0.0)
+        assert not cc.feasible and cc.times.size == py.times.size == 1
+        assert np.array_equal(cc.base, py.base)
+
+
+def test_fallback_decisions(monkeypatch, scenarios):
+    sc = scenarios['variant_base_inertia']
+    monkeypatch.setenv('FFSM_KERNEL', 'python')
+    assert kernel.fallback_reason(tracker(sc, 'A')) == 'FFSM_KERNEL=python'
+    monkeypatch.setenv('FFSM_KERNEL', 'auto')
+    if kernel.available():
+        assert kernel.fallback_reason(tracker(sc, 'A')) is None
+        assert 'feedback' in kernel.fallback_reason(tracker(sc, 'A', feedback_gain=0.5))
+        tr2 = tracker(sc, 'A', mode=TrackingMode.POSITION_FIXED_BASE_ATTITUDE)
+        assert 'mode 2' in kernel.fallback_reason(tr2)
+        tr3 = tracker(sc, 'A', momentum=np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 10.0])
+        assert 'momentum' in kernel.fallback_reason(tr3)
+        tr4 = tracker(sc, 'A', redundancy='kinetic_energy')
+        assert 'redundancy' in kernel.fallback_reason(tr4)
+        lim = dataclasses.replace(sc.limits, ee_position_error_max=0.01)
+        tr5 = TrajectoryTracker(sc.system, sc.task(sc.configuration('A')), lim)
+        assert 'tracking-error' in kernel.fallback_reason(tr5)
+    monkeypatch.setenv('FFSM_KERNEL', 'bogus')
+    with pytest.raises(ValueError, match='FFSM_KERNEL'):
+        kernel.mode()
+
+
+def test_missing_extension_falls_back_or_raises(monkeypatch, scenarios):
+    sc = scenarios['variant_base_inertia']
+    tr = tracker(sc, 'B')
+    monkeypatch.setattr(kernel, '_EXT', None)
+    monkeypatch.setattr(kernel, '_REASON', 'ffsm_kernel extension not built (test)')
+    monkeypatch.setenv('FFSM_KERNEL', 'auto')
+    assert 'not built' in kernel.status()
+    r = tr.simulate(sc.payload, 0.3, early_exit=False)       # the Python loop
+    rec = reference_run(tr, sc.payload, 0.3)
+    assert np.allclose(r.q, rec['q'], atol=1e-12)
+    monkeypatch.setenv('FFSM_KERNEL', 'compiled')
+    with pytest.raises(kernel.KernelUnavailable, match='not built'):
+        tr.simulate(sc.payload, 0.3)
+
+
+@needs_ext
+def test_kernel_rejects_wrong_arrays(scenarios):
+    from ffsm_kernel import _ffsm_kernel as ext
+
+    s = scenarios['variant_base_inertia'].system
+    mot = ext.Motion(s.model, s.ee_id)
+    nq, nv = s.model.nq, s.model.nv
+    k = 4
+    args = [np.zeros((k, 6)), 0.1, 0, k, np.zeros(nq), np.zeros((k, nq)), np.zeros((k, nv)),
+            np.zeros((k, nv, nv)), np.zeros((k, nv))]
+    bad = list(args)
+    bad[6] = np.zeros((k, nv))[:, ::1].T.copy().T           # Fortran order: refused, not copied
+    with pytest.raises(ValueError, match='C-contiguous'):
+        mot.run(*bad)
+    bad = list(args)
+    bad[3] = k + 1
+    with pytest.raises(ValueError, match='shapes'):
+        mot.run(*bad)
+    with pytest.raises(TypeError, match='pinocchio.Model'):
+        ext.Motion(object(), 0)
+    assert os.environ.get('FFSM_KERNEL', 'auto') in kernel.MODES
+
+
+def test_ci_builds_the_extension():
+    """CI (CI=true, `make test` from a fresh clone) must have built and loaded the kernel."""
+    if os.environ.get('CI', '').lower() != 'true':
+        pytest.skip('not a CI run (CI != true): a missing extension is allowed (Python fallback)')
+    assert kernel.available(), kernel.status()
+
+
+# Runs of the golden set (test_constraints.py, written by the Python loop at 5f8875d) that pass
+# J* near-singular (the paper's complete runs at lambda = 0.3): there rounding decides the end of
+# the motion, as for any second formulation
+# (test_full_run_paper_up_to_the_near_singular_passage).
+NEAR_SINGULAR_FULL_RUNS = {'paper/A/m1/full0.3', 'paper/B/m1/full0.3'}
+
+
+@needs_ext
+def test_kernel_reproduces_the_golden_values(monkeypatch):
+    import test_constraints as golden
+
+    monkeypatch.setenv('FFSM_KERNEL', 'auto')
+    scenarios = {n: load_scenario(n) for n in ('paper', 'variant_base_inertia', 'smallsat_6dof')}
+    data = json.loads(golden.DATA.read_text())
+    on_kernel = 0
+    for key, ref in sorted(data.items()):
+        name, cfg, variant, *rest = key.split('/')
+        if key in NEAR_SINGULAR_FULL_RUNS:
+            continue
+        sc = scenarios[name]
+        tr = TrajectoryTracker(sc.system, sc.task(sc.configuration(cfg),
+                                                  **golden.VARIANTS[variant]), sc.limits)
+        on_kernel += kernel.fallback_reason(tr) is None
+        if rest:
+            golden._check_motion(tr.simulate(sc.payload, 0.3, early_exit=False), ref, key)
+        else:
+            r = evaluate_mlcc(tr, sc.payload, sc.search)
+            assert r.lambda_max == ref['lam'] and r.evaluations == ref['ev'], key
+            assert [int(r.binding[0]), r.binding[1]] == [int(x) for x in ref['binding'][:2]], key
+            golden._close([r.tau_max, r.phi_b_max], [ref['tau'], ref['phi']], key)
+            golden._check_motion(r.motion, ref['motion'], key)
+    assert on_kernel == 10          # mode 1 open loop: 3 scenarios x 2 configurations x 2 - 2

@@ -1,0 +1,5 @@
+"""Compiled motion kernel of ``ffsm_analysis.tracking`` (issue #13).
+
+The extension ``ffsm_kernel._ffsm_kernel`` is built by ``colcon build`` (``make build``);
+``ffsm_analysis.kernel`` loads it and falls back to the Python loop when it is missing.
+"""
