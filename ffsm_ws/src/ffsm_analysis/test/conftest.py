@@ -24,6 +24,25 @@ def separate_domain_env(offset: int = 1) -> dict[str, str]:
     return dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
 
 
+@pytest.fixture(scope='module')
+def python_loop():
+    """Run a module's tracking on the Python loop (``FFSM_KERNEL=python``).
+
+    For comparisons that are about the Python formulation to the last bit: golden values written
+    by the Python loop, or exact scheme-vs-min_norm equalities (the non-min_norm schemes always
+    run in Python).  The compiled kernel (issue #13) agrees with it to rounding, and on the
+    paper's near-singular full runs (sigma_min of J* ~ 1e-2) rounding grows to O(1) as it does
+    for any second formulation; kernel vs Python loop is ``test_kernel.py``.
+    """
+    old = os.environ.get('FFSM_KERNEL')
+    os.environ['FFSM_KERNEL'] = 'python'
+    yield
+    if old is None:
+        os.environ.pop('FFSM_KERNEL', None)
+    else:
+        os.environ['FFSM_KERNEL'] = old
+
+
 YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
 
 

@@ -2,7 +2,6 @@
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -24,21 +23,7 @@ VARIANTS = {'m1': {}, 'm1K': {'feedback_gain': 0.5}, 'm2': {'mode': TrackingMode
             'mom': {'momentum': np.array([0.1, 0, 0, 0, 0, 2.0])}}
 
 
-@pytest.fixture(scope='module', autouse=True)
-def _python_loop():
-    """The Python loop for this module.
-
-    The golden values were written by the Python loop at 5f8875d; the paper's full runs pass
-    J* near-singular (sigma_min ~ 1e-2), where the compiled kernel (issue #13), equal to rounding,
-    separates from them like any second formulation does, so the golden comparison runs on the
-    Python loop (kernel vs Python loop: test_kernel.py)."""
-    old = os.environ.get('FFSM_KERNEL')
-    os.environ['FFSM_KERNEL'] = 'python'
-    yield
-    if old is None:
-        os.environ.pop('FFSM_KERNEL', None)
-    else:
-        os.environ['FFSM_KERNEL'] = old
+pytestmark = pytest.mark.usefixtures('python_loop')   # see conftest.python_loop
 
 
 @pytest.fixture(scope='module')

@@ -25,7 +25,6 @@ from the full table, each for its own reason:
 """
 
 import importlib.util
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -50,20 +49,7 @@ def _load():
 rs = _load()
 
 
-@pytest.fixture(scope='module', autouse=True)
-def _python_loop():
-    """The Python loop for this module.
-
-    The compiled kernel (issue #13) takes the min_norm runs and agrees with the Python loop to
-    rounding only; the exact scheme-vs-min_norm comparisons here are about the Python code, so
-    everything runs on the Python loop (kernel vs Python loop: test_kernel.py)."""
-    old = os.environ.get('FFSM_KERNEL')
-    os.environ['FFSM_KERNEL'] = 'python'
-    yield
-    if old is None:
-        os.environ.pop('FFSM_KERNEL', None)
-    else:
-        os.environ['FFSM_KERNEL'] = old
+pytestmark = pytest.mark.usefixtures('python_loop')   # see conftest.python_loop
 
 
 @pytest.fixture(scope='module')
