@@ -23,7 +23,6 @@ import argparse
 import os
 from pathlib import Path
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -45,15 +44,8 @@ from ffsm_analysis.mlcc import evaluate_mlcc  # noqa: E402
 from ffsm_analysis.reference import reference_mlcc, reference_run  # noqa: E402
 from ffsm_analysis.tracking import TrajectoryTracker  # noqa: E402
 
-
-def timed(fn, repeat: int) -> tuple[float, object]:
-    """Median wall time of ``fn()`` over ``repeat`` runs and the last result."""
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_mlcc import median_time as timed  # noqa: E402  (the same median timer)
 
 
 def with_kernel(which: str, fn, *args, **kw):
