@@ -3,17 +3,18 @@
 Run from the package root (or ``make bench BENCH=bench_kernel``)::
 
     python benchmarks/bench_kernel.py                        # sections 1-3 (about 2 min)
-    python benchmarks/bench_kernel.py --pso 100 100 --workers 1 2   # + full PSO wall times
+    python benchmarks/bench_kernel.py --pso 100 100 --workers 1 2 --dask 2   # + full PSO
     python benchmarks/bench_kernel.py --memory 100000        # + peak RSS of a 100 000-sample task
 
 1. MLCC per configuration: compiled kernel, Python loop (``FFSM_KERNEL=python``) and the reference
    loop (:mod:`ffsm_analysis.reference`), ratios against the reference, identical lambda_max.
-2. Per step of one complete 801-sample run: the kernel's motion alone, the kernel run with the
-   Python checks, the Python loop, and the plain Pinocchio call sequence from Python (crba, frame
-   Jacobian, nonLinearEffects, integrate; no linear algebra, no checks).
+2. Per step of one complete 801-sample run: the kernel alone (no constraint family), the kernel
+   with its checks through ``simulate``, the Python loop, and the plain Pinocchio call sequence
+   from Python (crba, frame Jacobian, nonLinearEffects, integrate; no linear algebra, no checks).
 3. PSO particle (IK + MLCC of one seed, serial) against one reference evaluation (one complete
    reference run), kernel and Python loop.
-4. (``--pso P G``) full PSO wall time and per particle for each ``--workers`` count, peak RSS.
+4. (``--pso P G``) full PSO wall time and per particle for each ``--workers`` count (1: serial,
+   else a process pool) and each ``--dask`` LocalCluster size, scaling, peak RSS.
 5. (``--memory K``) peak RSS of one K-sample run and of its MLCC, in a fresh process each.
 """
 
@@ -65,7 +66,7 @@ def section_mlcc(scenarios, repeat: int) -> bool:
     print('\n1. MLCC per configuration [s] (median of', repeat, '; reference: one run)')
     print(f'{"scenario":<22}{"conf":<5}{"kernel":>9}{"python":>9}{"reference":>11}'
           f'{"ref/kernel":>12}{"ref/python":>12}{"kernel x":>10}{"evals":>7}{"lambda_max":>12}'
-          f'{"same":>6}{"samples":>9}{"checks":>8}{"floor":>7}')
+          f'{"same":>6}{"samples":>9}{"runs":>6}{"floor":>7}')
     ok = True
     for name, sc in scenarios.items():
         for conf in ('A', 'B'):
@@ -74,34 +75,47 @@ def section_mlcc(scenarios, repeat: int) -> bool:
             before = dict(kernel.STATS)
             t_k, r_k = with_kernel('compiled', timed, run, repeat)
             samples = (kernel.STATS['samples'] - before['samples']) / repeat
-            checks = (kernel.STATS['checks'] - before['checks']) / repeat
+            calls = (kernel.STATS['kernel_calls'] - before['kernel_calls']) / repeat
             t_p, r_p = with_kernel('python', timed, run, repeat)
             t_r, lam_r = timed(lambda tr=tr, sc=sc: reference_mlcc(tr, sc.payload, sc.search), 1)
             same = r_k.lambda_max == r_p.lambda_max == lam_r
             ok &= same
             # floor: reference time / (samples simulated x the kernel's cost per step alone),
-            # the ratio if the Python checks and the per-run overhead were free.
+            # the ratio if the per-run Python overhead (result, search) were free.
             step = kernel_step_cost(sc, tr) if kernel.available() else float('nan')
             print(f'{name:<22}{conf:<5}{t_k:>9.4f}{t_p:>9.4f}{t_r:>11.2f}{t_r / t_k:>12.1f}'
                   f'{t_r / t_p:>12.1f}{t_p / t_k:>10.2f}{r_k.evaluations:>7d}'
                   f'{r_k.lambda_max:>12.6g}{"yes" if same else "NO":>6}{samples:>9.0f}'
-                  f'{checks:>8.0f}{t_r / (samples * step):>7.0f}')
-    print('   samples / checks: motion samples computed by the kernel (up to the end of each '
-          'motion block) and checker calls per MLCC; floor: ref / (samples x kernel step cost)')
+                  f'{calls:>6.0f}{t_r / (samples * step):>7.0f}')
+    print('   samples / runs: samples the kernel computes and kernel runs per MLCC; floor: '
+          'ref / (samples x kernel cost per step)')
     return ok
 
 
-def kernel_step_cost(sc, tr) -> float:
-    """Seconds per sample of the kernel's motion alone (a complete run at lambda = 0.1)."""
+def bare_track(sc, tr):
+    """A callable: one complete kernel run with no constraint family, on fresh arrays.
+
+    Motion, torques and attitudes only, no checks.
+    """
     from ffsm_kernel import _ffsm_kernel as ext
 
     sysm = sc.system
     sysm.set_payload(sc.payload, 0.1)
-    k, nq, nv = tr.path.samples, sysm.model.nq, sysm.model.nv
+    k, nq, n = tr.path.samples, sysm.model.nq, sysm.n
     mot = ext.Motion(sysm.model, sysm.ee_id)
-    bufs = (np.zeros((k, nq)), np.zeros((k, nv)), np.zeros((k, nv, nv)), np.zeros((k, nv)))
-    t, _ = timed(lambda: mot.run(tr.path.velocity, tr.task.dt, 0, k, tr.q0.copy(), *bufs), 5)
-    return t / k
+    none = ext.Checks([], np.r_[0.0, 0.0, 0.0, 1.0])
+
+    def once():
+        bufs = (np.zeros((k, nq)), np.zeros((k, n + 6)), np.zeros((k, n)), np.zeros((k, n)),
+                np.zeros((k, 3)))
+        return mot.track(tr.path.velocity, tr.task.dt, False, 32, none, tr.q0.copy(), *bufs)
+    return once
+
+
+def kernel_step_cost(sc, tr) -> float:
+    """Seconds per sample of the kernel alone (a complete run at lambda = 0.1, no checks)."""
+    t, _ = timed(bare_track(sc, tr), 5)
+    return t / tr.path.samples
 
 
 def section_step(sc, repeat: int) -> None:
@@ -110,22 +124,13 @@ def section_step(sc, repeat: int) -> None:
     sysm = sc.system
     sysm.set_payload(sc.payload, 0.1)
     model, data = sysm.model, sysm.data
-    nq, nv = model.nq, model.nv
     print(f'\n2. Per step of one complete {k}-sample run [us] (variant A, lambda = 0.1, '
           f'median of {repeat})')
     rows = []
     if kernel.available():
-        from ffsm_kernel import _ffsm_kernel as ext
-
-        mot = ext.Motion(model, sysm.ee_id)
-        bufs = (np.zeros((k, nq)), np.zeros((k, nv)), np.zeros((k, nv, nv)), np.zeros((k, nv)))
-
-        def motion_only():
-            q = tr.q0.copy()
-            return mot.run(tr.path.velocity, tr.task.dt, 0, k, q, *bufs)
-
-        rows.append(('kernel motion only (C++ call, no checks)', timed(motion_only, repeat)[0]))
-        rows.append(('kernel run + Python checks (simulate)', with_kernel(
+        rows.append(('kernel alone (C++ call, no constraint family)',
+                     timed(bare_track(sc, tr), repeat)[0]))
+        rows.append(('kernel with its checks (simulate, the product path)', with_kernel(
             'compiled', timed, lambda: tr.simulate(sc.payload, 0.1, early_exit=False),
             repeat)[0]))
     rows.append(('Python loop (simulate, FFSM_KERNEL=python)', with_kernel(
@@ -183,33 +188,53 @@ def section_particle(name: str, seeds: int) -> None:
               else 'NO')
 
 
-def section_pso(name: str, particles: int, generations: int, workers: list[int]) -> None:
+def section_pso(name: str, particles: int, generations: int, workers: list[int],
+                dask_workers: list[int]) -> None:
+    """Full PSO: serial or process pools (``workers``), then dask LocalClusters."""
     from ffsm_analysis.initial_configuration import optimize_initial_configuration
-    from ffsm_analysis.parallel import make_executor, scenario_key
+    from ffsm_analysis.parallel import DaskExecutor, make_executor, scenario_key
 
     print(f'\n4. Full PSO {particles} x {generations}, {name}, kernel: {kernel.status()}')
     base = None
+
     def cpu() -> float:
         usage = [resource.getrusage(who) for who in (resource.RUSAGE_SELF,
                                                      resource.RUSAGE_CHILDREN)]
         return sum(u.ru_utime + u.ru_stime for u in usage)
 
-    for w in workers:
+    def executors():
+        for w in workers:
+            yield (f'{"serial" if w == 1 else "processes"} {w}',
+                   lambda w=w: make_executor(w, '', scenario=scenario_key(name)), None)
+        for w in dask_workers:
+            from distributed import Client, LocalCluster
+
+            cluster = LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+            yield f'dask LocalCluster {w}', lambda client=client: DaskExecutor(client), cluster
+
+    for label, make, cluster in executors():
         c0 = cpu()
-        with make_executor(w, '', scenario=scenario_key(name)) as ex:
+        t0 = time.perf_counter()
+        with make() as ex:
             r = optimize_initial_configuration(scenario_key(name),
                                                {'particles': particles,
                                                 'generations': generations}, ex)
-        cpu_s = cpu() - c0
+        wall = time.perf_counter() - t0
+        cpu_s = cpu() - c0          # dask workers are not children of this process: master only
+        if cluster is not None:
+            cluster.close()
         peak_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        base = base or r.wall_time
+        base = base or wall
         load = os.getloadavg()[0]
-        print(f'  workers {w}: wall {r.wall_time:8.1f} s, {r.wall_time / r.evaluations:.4f} s per '
-              f'particle, scaling x{base / r.wall_time:.2f}, best lambda_max {r.lambda_best:.6g}, '
+        print(f'  {label:<20}: wall {wall:8.1f} s, {wall / r.evaluations:.4f} s per '
+              f'particle, scaling x{base / wall:.2f}, best lambda_max {r.lambda_best:.6g}, '
               f'{r.mlcc_evaluations} tracking runs; CPU {cpu_s / r.evaluations:.4f} s per '
-              f'particle (all processes), load average {load:.1f} on {os.cpu_count()} CPUs; '
-              f'peak RSS master {peak_self:.0f} MB, largest worker {peak_children:.0f} MB')
+              f'particle (this process and its children), load average {load:.1f} on '
+              f'{os.cpu_count()} CPUs; peak RSS master {peak_self:.0f} MB, largest child '
+              f'{peak_children:.0f} MB')
 
 
 MEMORY_CHILD = r'''
@@ -254,7 +279,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeat', type=int, default=5)
     ap.add_argument('--seeds', type=int, default=40, help='section 3: random seeds')
     ap.add_argument('--pso', type=int, nargs=2, metavar=('PARTICLES', 'GENERATIONS'))
-    ap.add_argument('--workers', type=int, nargs='+', default=[2])
+    ap.add_argument('--workers', type=int, nargs='+', default=[2],
+                    help='section 4: process counts (1: serial)')
+    ap.add_argument('--dask', type=int, nargs='*', default=[], metavar='WORKERS',
+                    help='section 4: also dask LocalClusters of these worker counts')
     ap.add_argument('--pso-scenario', default='paper')
     ap.add_argument('--memory', type=int, default=0, metavar='SAMPLES')
     ap.add_argument('--skip', nargs='*', default=[], choices=('mlcc', 'step', 'particle'))
@@ -269,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     if 'particle' not in a.skip:
         section_particle(a.pso_scenario, a.seeds)
     if a.pso:
-        section_pso(a.pso_scenario, a.pso[0], a.pso[1], a.workers)
+        section_pso(a.pso_scenario, a.pso[0], a.pso[1], a.workers, a.dask)
     if a.memory:
         section_memory(a.memory)
     return 0 if ok else 1

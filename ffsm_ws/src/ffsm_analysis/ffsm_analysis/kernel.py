@@ -1,12 +1,11 @@
-"""Compiled motion kernel of :meth:`TrajectoryTracker.simulate` (issue #13), and when it is used.
+"""Compiled tracking kernel of :meth:`TrajectoryTracker.simulate` (issue #13), and when it is used.
 
 The C++ extension ``ffsm_kernel._ffsm_kernel`` (package ``ffsm_ws/src/ffsm_kernel``, built by
-``make build``) computes the MOTION of a run block by block: for samples ``i0 .. i1-1`` it fills
-the arrays the Python constraint checker reads (full configuration ``q``, velocity ``v``, mass
-matrix ``M``, bias ``h = nonLinearEffects``) with the same per-sample call sequence as the Python
-loop (crba, frame Jacobian, Cholesky solves of H_b and J* J*^T, nonLinearEffects, integrate),
-against the same libpinocchio and the live ``pin.Model`` (payload fused).  The constraint checks
-stay in Python, block by block, so an early exit still stops the run at its block.
+``make build``) runs a whole tracking run: per sample the same call sequence as the Python loop
+(crba, frame Jacobian, Cholesky solves of H_b and J* J*^T, nonLinearEffects, integrate), the
+joint torques and base Euler angles of the Python block checker, and the constraint families of
+:mod:`ffsm_analysis.constraints` in the paper's order, against the same libpinocchio and the live
+``pin.Model`` (payload fused).  :func:`track` turns its output into the ``TrackingResult``.
 
 :func:`fallback_reason` is the one place that decides which runs the kernel takes: open-loop pose
 tracking (mode 1, feedback gain 0, zero momentum, minimum-norm redundancy resolution, no
@@ -27,7 +26,7 @@ import weakref
 
 import numpy as np
 
-from .constraints import ConstraintKind, Violation
+from .constraints import ConstraintKind, MagnitudeConstraint, Violation
 
 _LOG = logging.getLogger('ffsm_analysis.kernel')
 MODES = ('auto', 'python', 'compiled')
@@ -50,9 +49,8 @@ def _load() -> tuple[Any, str]:
 
 _EXT, _REASON = _load()
 _WARNED = False
-# Counters of the kernel path (benchmarks read them): samples whose motion was computed, kernel
-# calls, checker calls.
-STATS = {'samples': 0, 'kernel_calls': 0, 'checks': 0}
+# Counters of the kernel path (benchmarks read them): samples computed, kernel calls.
+STATS = {'samples': 0, 'kernel_calls': 0}
 
 
 def mode() -> str:
@@ -104,6 +102,9 @@ def fallback_reason(tracker: Any) -> str | None:
         return f'redundancy resolution {tracker.redundancy.name!r} (null-space term)'
     if tracker.limits.needs_ee_error:
         return 'end-effector tracking-error constraint (EE poses filled by the Python loop)'
+    other = [f.name for f in tracker.families if f.quantity not in QUANTITIES]
+    if other:
+        return f'constraint families {other} (checked by the Python loop only)'
     return None
 
 
@@ -122,28 +123,41 @@ def _motion(system: Any) -> Any:
     return mot[2]
 
 
-# Motion blocks of the kernel path, in units of the Python loop's CHECK_BLOCK: most runs of a line
-# search end in their first two blocks (58 % and 18 % of the PSO's runs), feasible and late-failing
-# runs go on in longer blocks, so that the checker is called 7 times instead of 26 on a complete
-# 801-sample run.
-GROWTH = (1, 1, 2, 4, 8)
+# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes).
+QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
+_CHECKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def block_motion(tracker: Any, checker: Any, q: np.ndarray, early_exit: bool,
-                 qfull: np.ndarray, v_arr: np.ndarray, m_arr: np.ndarray,
-                 h_arr: np.ndarray) -> tuple[Any, int, int, np.ndarray] | None:
-    """The sample loop of :meth:`TrajectoryTracker.simulate` with the compiled kernel.
+def _checks(tracker: Any) -> Any:
+    """The extension's constraint families of ``tracker`` (its limits, initial base attitude)."""
+    got = _CHECKS.get(tracker)
+    if got is None or got[0] is not tracker.families:
+        specs = []
+        for f in tracker.families:
+            if isinstance(f, MagnitudeConstraint):
+                lo, hi = -np.asarray(f.limit, dtype=float), np.asarray(f.limit, dtype=float)
+            else:
+                lo, hi = np.asarray(f.lo, dtype=float), np.asarray(f.hi, dtype=float)
+            specs.append((QUANTITIES[f.quantity], isinstance(f, MagnitudeConstraint),
+                          bool(f.after_step), lo, hi))
+        q0 = tracker.q0
+        got = (tracker.families, _EXT.Checks(specs, np.array([-q0[3], -q0[4], -q0[5], q0[6]])))
+        _CHECKS[tracker] = got
+    return got[1]
 
-    Returns ``(violation, done, block_start, q)`` exactly as the Python loop leaves them, or None
-    when this run takes the Python loop (:func:`fallback_reason`).
 
-    The Python loop checks blocks of ``CHECK_BLOCK`` samples and stops at the end of the block
-    holding the first violation.  Here the motion and the checks run on longer blocks (multiples
-    of ``CHECK_BLOCK``, aligned like the Python blocks, see ``GROWTH``); the checker's result on
-    a range does not depend on how the range is cut (its first violation is the per-sample one),
-    so a block with a violation is bisected with further checks down to the one Python block
-    that holds it.  The violation, ``done`` (the array length), the singular sample and the
-    arrays up to ``done`` are those of the Python loop.
+def track(tracker: Any, early_exit: bool) -> Any | None:
+    """One run of :meth:`TrajectoryTracker.simulate` by the compiled kernel, motion and checks.
+
+    Returns the :class:`~ffsm_analysis.tracking.TrackingResult`, or None when this run takes
+    the Python loop (:func:`fallback_reason`).  The payload is already set on the system.
+
+    The kernel checks every sample as it is computed, in the order of the Python block checker
+    (qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j; within a family the largest excess), and
+    with ``early_exit`` stops at the end of the ``CHECK_BLOCK``-aligned block holding the first
+    violation, where the Python loop's block check stops it: violation, stop sample and arrays
+    are the Python loop's.  No mass matrices or bias forces are kept (the Python loop stores
+    them per sample for its block checks).
     """
     global _WARNED
     reason = fallback_reason(tracker)
@@ -155,60 +169,32 @@ def block_motion(tracker: Any, checker: Any, q: np.ndarray, early_exit: bool,
     from . import tracking
 
     mot = _motion(tracker.system)
+    checks = _checks(tracker)
     path = tracker.path
     vel = path.velocity
     if not (vel.flags.c_contiguous and vel.dtype == np.float64):
         vel = path.velocity = np.ascontiguousarray(vel, dtype=np.float64)
     dt = float(tracker.task.dt)
-    k_tot = path.samples
-    q = np.array(q, dtype=np.float64)
-    blk = tracking.CHECK_BLOCK
-
-    def check(i0: int, i1: int) -> Any:
-        STATS['checks'] += 1
-        q_next = qfull[i1] if i1 < done else q
-        return checker.check(i0, i1, qfull, q_next, v_arr, m_arr, h_arr)
-
-    def bisect(a: int, b: int) -> int:
-        """End of the Python block holding the first violation, known to lie in [a, b)."""
-        while b - a > blk:
-            mid = a + max((b - a) // (2 * blk), 1) * blk
-            if check(a, mid) is not None:
-                b = mid
-            else:
-                a = mid
-        return b
-
-    violation, done, block_start, n_block = None, 0, 0, 0
-    while done < k_tot:
-        size = blk * GROWTH[min(n_block, len(GROWTH) - 1)] if early_exit else k_tot
-        n_block += 1
-        i1 = min(done + size, k_tot)
-        singular = mot.run(vel, dt, done, i1, q, qfull, v_arr, m_arr, h_arr)
-        STATS['kernel_calls'] += 1
-        STATS['samples'] += (i1 if singular < 0 else int(singular) + 1) - done
-        if singular >= 0:
-            # The Python loop checks the complete blocks before the singular sample only.
-            s = int(singular)
-            aligned = block_start + ((s - block_start) // blk) * blk
-            done = s
-            if early_exit and aligned > block_start:
-                violation = check(block_start, aligned)
-                if violation is not None:
-                    done = bisect(block_start, aligned)
-                    # q: the state at the end of that block, as the Python loop leaves it.
-                    return violation, done, done, qfull[done].copy() if done < s else q
-                block_start = aligned
-            violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[s], math.nan,
-                                  math.nan)
-            break
-        done = i1
-        if early_exit:
-            violation = check(block_start, done)
-            if violation is not None:
-                end = bisect(block_start, done)
-                if end < done:
-                    q = qfull[end].copy()
-                return violation, end, end, q
-            block_start = done
-    return violation, done, block_start, q
+    k_tot, n = path.samples, tracker.system.n
+    q = np.array(tracker.q0, dtype=np.float64)
+    # Zeros (calloc): rows the kernel leaves unwritten (a singular first sample) read as 0.
+    qfull = np.zeros((k_tot, q.size))
+    v_arr = np.zeros((k_tot, n + 6))
+    qdd, tau = np.zeros((k_tot, n)), np.zeros((k_tot, n))
+    euler = np.zeros((k_tot, 3))
+    done, singular, sample, fam_i, index, value = mot.track(
+        vel, dt, bool(early_exit), tracking.CHECK_BLOCK, checks, q, qfull, v_arr, qdd, tau,
+        euler)
+    STATS['kernel_calls'] += 1
+    STATS['samples'] += done + (singular >= 0)
+    violation = None
+    if singular >= 0:
+        violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[singular], math.nan,
+                              math.nan)
+    elif sample >= 0:
+        fam = tracker.families[fam_i]
+        row = np.zeros(fam.tol.size)
+        row[index] = value
+        t = float(path.times[sample]) + (dt if fam.after_step else 0.0)
+        violation = fam.violation(row, int(index), t)
+    return tracker.result(violation, done, early_exit, qfull, v_arr, qdd, tau, euler)

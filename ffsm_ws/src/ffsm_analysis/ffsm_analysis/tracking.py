@@ -288,6 +288,11 @@ class TrajectoryTracker:
         """
         sysm = self.system
         sysm.set_payload(payload, lam)
+        # --- issue #13: the compiled kernel takes the run when kernel.py says so (open-loop pose
+        # tracking); None: the Python loop below, the reference. ---
+        fast = kernel.track(self, early_exit)
+        if fast is not None:
+            return fast
         model, data = sysm.model, sysm.data
         n, dt = sysm.n, self.task.dt
         path, rows = self.path, self.rows
@@ -295,7 +300,6 @@ class TrajectoryTracker:
         nv = n + 6
         qfull = np.zeros((k_tot, 7 + n))
         v_arr = np.zeros((k_tot, nv))
-        qd_arr = v_arr[:, 6:]
         m_arr = np.zeros((k_tot, nv, nv))
         g_map = np.zeros((nv, n))                             # [J_bm; E_n]: qdot -> v
         g_map[6:] = np.eye(n)
@@ -313,13 +317,7 @@ class TrajectoryTracker:
         violation = None
         done = 0
         block_start = 0
-        # --- issue #13 hook: the compiled motion kernel takes the sample loop when kernel.py
-        # says so (open-loop pose tracking); None: the Python loop below, the reference. ---
-        fast = kernel.block_motion(self, checker, q, early_exit, qfull, v_arr, m_arr, h_arr)
-        if fast is not None:
-            violation, done, block_start, q = fast
-        # --- end of hook ---
-        for i in range(k_tot if fast is None else 0):
+        for i in range(k_tot):
             qfull[i] = q
             m = pin.crba(model, data, q)
             jac = pin.computeFrameJacobian(model, data, q, ee_frame, LWA)
@@ -377,18 +375,23 @@ class TrajectoryTracker:
                 violation = violation or found
             elif violation is None and done:
                 violation = checker.first
+        return self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
+                           checker.euler, checker.ee_error)
+
+    def result(self, violation: Violation | None, done: int, early_exit: bool,
+               qfull: np.ndarray, v_arr: np.ndarray, qdd: np.ndarray, tau: np.ndarray,
+               euler: np.ndarray, ee_error: np.ndarray | None = None) -> TrackingResult:
+        """The :class:`TrackingResult` of the first ``done`` samples of a run's arrays."""
         k = max(done, 1)
+        k_tot = self.path.samples
         complete = done == k_tot and (violation is None or not early_exit)
         feasible = violation is None and done == k_tot
-        res = TrackingResult(
-            feasible=feasible, violation=violation, times=path.times[:k].copy(),
-            q=qfull[:k, 7:].copy(), qdot=qd_arr[:k].copy(), qddot=checker.qdd[:k],
-            tau=checker.tau[:k],
-            base=qfull[:k, :7].copy(), base_euler=checker.euler[:k],
+        return TrackingResult(
+            feasible=feasible, violation=violation, times=self.path.times[:k].copy(),
+            q=qfull[:k, 7:].copy(), qdot=v_arr[:k, 6:].copy(), qddot=qdd[:k], tau=tau[:k],
+            base=qfull[:k, :7].copy(), base_euler=euler[:k],
             limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
-            tracker=self,
-            _ee_error=checker.ee_error[:k] if checker.ee_error is not None else None)
-        return res
+            tracker=self, _ee_error=ee_error[:k] if ee_error is not None else None)
 
     def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray) -> np.ndarray:
         """Local base twist carrying the momentum [P; L_G] at zero joint rates (Eqs. 1-2)."""

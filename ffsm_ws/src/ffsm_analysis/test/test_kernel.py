@@ -81,8 +81,8 @@ def test_mlcc_identical_on_both_paths(monkeypatch, scenarios, name, conf):
 def test_early_exit_runs_identical(monkeypatch, scenarios, name, conf):
     """Early-exit runs over lambda: same violation, same stop sample (array length), same arrays.
 
-    The kernel path checks longer blocks and bisects the one with a violation, the Python loop
-    checks every CHECK_BLOCK samples; both must stop at the end of the same Python block.
+    The kernel checks every sample as it computes it and runs on to the end of the violation's
+    block; the Python loop checks every CHECK_BLOCK samples: both stop at the same sample.
     """
     sc = scenarios[name]
     tr = tracker(sc, conf)
@@ -99,6 +99,63 @@ def test_early_exit_runs_identical(monkeypatch, scenarios, name, conf):
         assert_same_motion(cc, py)
         lengths.add(py.times.size)
     assert len(lengths) > 1          # the sweep stops at different blocks
+
+
+def _limit_variants(sc, conf):
+    """Limits under which each family binds first somewhere, infinite limits, asymmetric ranges."""
+    lim = sc.limits
+    q0 = sc.configuration(conf)
+    n = q0.size
+    return {
+        'torque': dataclasses.replace(lim, tau_min=np.full(n, -40.0), tau_max=np.full(n, 15.0)),
+        'angle': dataclasses.replace(lim, q_min=q0 - 0.02, q_max=q0 + np.linspace(0.01, 0.2, n)),
+        'base_rate': dataclasses.replace(lim, base_rate_max=2e-4),
+        'attitude': dataclasses.replace(lim, base_attitude_max=np.array([0.004, 0.02, 0.002])),
+        'unbounded': dataclasses.replace(lim, q_min=np.full(n, -np.inf), q_max=np.full(n, np.inf),
+                                         tau_min=np.full(n, -np.inf), tau_max=np.full(n, np.inf),
+                                         qdot_max=np.full(n, np.inf)),
+    }
+
+
+@needs_ext
+@pytest.mark.parametrize('variant', ('torque', 'angle', 'base_rate', 'attitude', 'unbounded'))
+def test_compiled_checks_equal_the_block_checker(monkeypatch, scenarios, variant):
+    """Every family, checked in C++ sample by sample, gives the Python block checker's violation.
+
+    Per limit set each run's violation (kind, joint/axis, time, value, limit), its stop sample
+    and its arrays are those of the Python loop, with and without early exit; the sets make a
+    different family bind first (each set's expected kind is asserted, so that a check that never
+    fires cannot pass).
+    """
+    expect = {'torque': ConstraintKind.JOINT_TORQUE, 'angle': ConstraintKind.JOINT_ANGLE,
+              'base_rate': ConstraintKind.BASE_RATE, 'attitude': ConstraintKind.BASE_ATTITUDE,
+              'unbounded': ConstraintKind.BASE_ATTITUDE}[variant]
+    kinds = set()
+    for name in SCENARIOS:
+        sc = scenarios[name]
+        for conf in ('A', 'B'):
+            lim = _limit_variants(sc, conf)[variant]
+            tr = TrajectoryTracker(sc.system, sc.task(sc.configuration(conf)), lim)
+            assert kernel.fallback_reason(tr) is None
+            for lam in (0.0, 0.35, 1.0):
+                for early_exit in (True, False):
+                    if name == 'paper' and not early_exit and lam > 0.0:
+                        continue    # the near-singular passage (see the paper full-run test)
+                    py = run(monkeypatch, 'python', tr.simulate, sc.payload, lam, early_exit)
+                    cc = run(monkeypatch, 'compiled', tr.simulate, sc.payload, lam, early_exit)
+                    assert cc.times.size == py.times.size
+                    assert (cc.feasible, cc.complete) == (py.feasible, py.complete)
+                    assert (py.violation is None) == (cc.violation is None)
+                    if py.violation is not None:
+                        a, b = cc.violation, py.violation
+                        assert (a.kind, a.index, a.time, a.limit) == (b.kind, b.index, b.time,
+                                                                      b.limit)
+                        assert a.value == pytest.approx(b.value, rel=1e-9, abs=1e-12)
+                        kinds.add(b.kind)
+                    assert_same_motion(cc, py)
+    assert expect in kinds
+    if variant == 'unbounded':           # no joint limits left: only the attitude can bind
+        assert kinds == {ConstraintKind.BASE_ATTITUDE}
 
 
 @needs_ext
@@ -202,18 +259,25 @@ def test_kernel_rejects_wrong_arrays(scenarios):
 
     s = scenarios['variant_base_inertia'].system
     mot = ext.Motion(s.model, s.ee_id)
-    nq, nv = s.model.nq, s.model.nv
+    nq, nv, n = s.model.nq, s.model.nv, s.n
     k = 4
-    args = [np.zeros((k, 6)), 0.1, 0, k, np.zeros(nq), np.zeros((k, nq)), np.zeros((k, nv)),
-            np.zeros((k, nv, nv)), np.zeros((k, nv))]
+    checks = ext.Checks([(0, True, False, -np.ones(n), np.ones(n))], np.r_[0.0, 0.0, 0.0, 1.0])
+    args = [np.zeros((k, 6)), 0.1, True, 32, checks, np.zeros(nq), np.zeros((k, nq)),
+            np.zeros((k, nv)), np.zeros((k, n)), np.zeros((k, n)), np.zeros((k, 3))]
     bad = list(args)
-    bad[6] = np.zeros((k, nv))[:, ::1].T.copy().T           # Fortran order: refused, not copied
+    bad[7] = np.zeros((k, nv))[:, ::1].T.copy().T           # Fortran order: refused, not copied
     with pytest.raises(ValueError, match='C-contiguous'):
-        mot.run(*bad)
+        mot.track(*bad)
     bad = list(args)
-    bad[3] = k + 1
+    bad[8] = np.zeros((k + 1, n))
     with pytest.raises(ValueError, match='shapes'):
-        mot.run(*bad)
+        mot.track(*bad)
+    bad = list(args)
+    bad[4] = ext.Checks([(3, False, False, -np.ones(3), np.ones(3))], np.r_[0.0, 0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match='family does not match'):
+        mot.track(*bad)
+    with pytest.raises(ValueError, match='quantity'):
+        ext.Checks([(9, True, False, np.ones(1), np.ones(1))], np.r_[0.0, 0.0, 0.0, 1.0])
     with pytest.raises(TypeError, match='pinocchio.Model'):
         ext.Motion(object(), 0)
     assert os.environ.get('FFSM_KERNEL', 'auto') in kernel.MODES
