@@ -11,14 +11,15 @@ WORKDIR /ws
 
 # Dependencies first (cached while only sources change). pinocchio resolves to
 # ros-${ROS_DISTRO}-pinocchio (the compiled kernel ffsm_kernel builds against it, with apt's
-# pybind11-dev, eigen and boost.python); dask has no rosdep key, so it comes from apt directly.
+# pybind11-dev, eigen and boost.python); dask and threadpoolctl (one BLAS thread per PSO worker)
+# have no rosdep key, so they come from apt directly.
 COPY ffsm_ws/src/ffsm_msgs/package.xml src/ffsm_msgs/package.xml
 COPY ffsm_ws/src/ffsm_analysis/package.xml src/ffsm_analysis/package.xml
 COPY ffsm_ws/src/ffsm_kernel/package.xml src/ffsm_kernel/package.xml
 RUN apt-get update \
  && rosdep update --rosdistro "${ROS_DISTRO}" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "${ROS_DISTRO}" \
- && apt-get install -y --no-install-recommends python3-dask python3-distributed \
+ && apt-get install -y --no-install-recommends python3-dask python3-distributed python3-threadpoolctl \
  && rm -rf /var/lib/apt/lists/*
 
 COPY ffsm_ws/src src

@@ -29,7 +29,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- rosbags (MCAP recording, planner record_bag) is on PyPI only: pip (requirements.txt). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
-       pip or apt (python3-dask python3-distributed); see docker/Dockerfile. -->
+       pip or apt (python3-dask python3-distributed); see docker/Dockerfile.  threadpoolctl (one
+       BLAS thread per PSO evaluation; without it only the speed differs) likewise: pip or apt
+       python3-threadpoolctl. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -77,6 +77,10 @@ def status() -> str:
             f'Eigen {_EXT.EIGEN_VERSION}) for open-loop pose tracking, Python loop otherwise')
 
 
+# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes).
+QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
+
+
 def fallback_reason(tracker: Any) -> str | None:
     """Why ``tracker``'s runs take the Python loop, or None when the kernel computes the motion.
 
@@ -90,6 +94,15 @@ def fallback_reason(tracker: Any) -> str | None:
         if m == 'compiled':
             raise KernelUnavailable(_REASON)
         return _REASON
+    got = _REASONS.get(tracker)
+    if got is None or got[0] is not tracker.families:
+        got = (tracker.families, _tracker_reason(tracker))
+        _REASONS[tracker] = got
+    return got[1]
+
+
+def _tracker_reason(tracker: Any) -> str | None:
+    """The part of :func:`fallback_reason` that depends on the tracker only (kept per tracker)."""
     from .tracking import TrackingMode
 
     if tracker.mode != TrackingMode.POSE:
@@ -108,6 +121,7 @@ def fallback_reason(tracker: Any) -> str | None:
     return None
 
 
+_REASONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _MOTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -123,8 +137,6 @@ def _motion(system: Any) -> Any:
     return mot[2]
 
 
-# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes).
-QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
 _CHECKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 

@@ -13,12 +13,17 @@ A :class:`~ffsm_analysis.free_floating.FreeFloatingManipulator` holds mutable pi
 not thread-safe, so workers never receive scenario objects: they receive the scenario *name or
 path* and build it once per process and thread through :func:`cached_scenario` (an initializer
 pre-builds it in process pools; dask workers build it lazily on their first task).
+
+Evaluations run with one BLAS thread (:func:`one_blas_thread`): their linear algebra is 6x6 to
+13x13, which OpenBLAS never splits, but its idle threads spin after each call and take the cores
+from the other workers (measured: 20 % faster serial and in a 2-process pool on 2 cores).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 import concurrent.futures as cf
+import contextlib
 import multiprocessing as mp
 import os
 from pathlib import Path
@@ -27,6 +32,29 @@ import time
 from typing import Any
 
 START_METHODS = ('spawn', 'forkserver', 'fork')
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager:
+    """Context: BLAS limited to one thread (threadpoolctl), restored on exit.
+
+    A no-op context when threadpoolctl is not installed (only the speed differs).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - depends on the environment
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api='blas')
+
+
+class OneBlasThread:
+    """Picklable wrapper: ``fn(x)`` with one BLAS thread (dask workers are not ours to limit)."""
+
+    def __init__(self, fn: Callable[[Any], Any]) -> None:
+        self.fn = fn
+
+    def __call__(self, x: Any) -> Any:
+        with one_blas_thread():
+            return self.fn(x)
 
 
 def scenario_key(scenario: Any) -> Any:
@@ -96,6 +124,10 @@ def watch_parent(parent_pid: int, period: float = 0.5) -> None:
 def _worker_init(parent_pid: int, initializer: Callable[..., None] | None,
                  initargs: tuple) -> None:
     watch_parent(parent_pid)
+    import numpy.linalg  # noqa: F401  (both BLAS libraries loaded, then limited for good:
+    import scipy.linalg  # noqa: F401   this worker process only evaluates)
+
+    one_blas_thread()
     if initializer is not None:
         initializer(*initargs)
 
@@ -131,10 +163,11 @@ class SerialExecutor(Executor):
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
         out = []
-        for x in items:
-            if cancel is not None and cancel():
-                raise EvaluationCanceled
-            out.append(fn(x))
+        with one_blas_thread():
+            for x in items:
+                if cancel is not None and cancel():
+                    raise EvaluationCanceled
+                out.append(fn(x))
         return out
 
 
@@ -226,7 +259,7 @@ class DaskExecutor(Executor):
             raise RuntimeError('DaskExecutor: already closed')
         from distributed import wait
 
-        futures = self._client.map(fn, list(items), pure=False)
+        futures = self._client.map(OneBlasThread(fn), list(items), pure=False)
         try:
             while cancel is not None:
                 try:

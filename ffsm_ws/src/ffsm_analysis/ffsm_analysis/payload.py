@@ -74,7 +74,16 @@ class Payload:
 
     def c_of(self, lam: float) -> np.ndarray:
         """Coefficient vector c(lambda) of Eq. 14."""
-        return np.array([np.polynomial.polynomial.polyval(lam, c) for c in self.coefficients])
+        # Horner's rule in the order of numpy.polynomial.polynomial.polyval (the same bits),
+        # on Python floats: the line search calls this once per tracking run.
+        x = float(lam)
+        out = []
+        for c in self.coefficients:
+            acc = 0.0
+            for ck in reversed(c.tolist()):
+                acc = ck + acc * x
+            out.append(acc)
+        return np.array(out)
 
     def mass_of(self, lam: float) -> float:
         """Payload mass lambda * m_load (kg), Eq. 14/16."""

@@ -300,10 +300,11 @@ class TrajectoryTracker:
         nv = n + 6
         qfull = np.zeros((k_tot, 7 + n))
         v_arr = np.zeros((k_tot, nv))
-        m_arr = np.zeros((k_tot, nv, nv))
+        # Mass matrices and bias forces of the current block only (the checker's torques).
+        m_blk = np.zeros((CHECK_BLOCK, nv, nv))
+        h_blk = np.zeros((CHECK_BLOCK, nv))
         g_map = np.zeros((nv, n))                             # [J_bm; E_n]: qdot -> v
         g_map[6:] = np.eye(n)
-        h_arr = np.zeros((k_tot, nv))
         checker = _BlockChecker(self, k_tot)
         ee_pose = checker.ee_pose                             # filled when the EE error is checked
         last_joint = sysm.last_joint
@@ -353,28 +354,28 @@ class TrajectoryTracker:
             if drift:
                 v[:6] += v_drift
             v_arr[i] = v
-            m_arr[i] = m
+            m_blk[i - block_start] = m
             if ee_pose is not None:
                 omi = data.oMi[last_joint]
                 ee_pose[0][i] = omi.translation + omi.rotation @ self._ee_pos
                 ee_pose[1][i] = omi.rotation @ self._ee_rot
-            h_arr[i] = pin.nonLinearEffects(model, data, q, v)
+            h_blk[i - block_start] = pin.nonLinearEffects(model, data, q, v)
             done = i + 1
             # (3) joint path and base pose at t_{i+1} (Eqs. 11-13), integrated on SE(3).
             if i + 1 < k_tot:
                 q = pin.integrate(model, q, v * dt)
-            if early_exit and (done - block_start >= CHECK_BLOCK or done == k_tot):
-                violation = checker.check(block_start, done, qfull, q, v_arr, m_arr, h_arr)
+            if done - block_start >= CHECK_BLOCK or done == k_tot:
+                # Without early exit every block is filled and its first violation remembered.
+                found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
+                                      all_samples=not early_exit)
                 block_start = done
-                if violation is not None:
+                if early_exit and found is not None:
+                    violation = found
                     break
-        if not early_exit or violation is None:
-            if block_start < done:
-                found = checker.check(block_start, done, qfull, q, v_arr, m_arr, h_arr,
-                                      all_samples=True)
-                violation = violation or found
-            elif violation is None and done:
-                violation = checker.first
+        if not early_exit and block_start < done:
+            # A singular sample ended the run inside a block: fill the samples before it.
+            checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk, all_samples=True)
+        violation = violation or checker.first
         return self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
                            checker.euler, checker.ee_error)
 
@@ -464,23 +465,25 @@ class _BlockChecker:
         return _euler_zyx_from_quat(rx, ry, rz, rw)
 
     def check(self, i0: int, i1: int, qfull: np.ndarray, q_next: np.ndarray,
-              v: np.ndarray, m: np.ndarray, h: np.ndarray,
+              v: np.ndarray, m_blk: np.ndarray, h_blk: np.ndarray,
               all_samples: bool = False) -> Violation | None:
         """Fill torques/attitudes of samples [i0, i1) and return the first violation.
 
-        For sample j the order is qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j, e_j.  With
-        ``all_samples`` the first violation is remembered but the block is always filled.
+        ``m_blk``/``h_blk`` hold the mass matrices and bias forces of the block (row 0: sample
+        i0).  For sample j the order is qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j, e_j.
+        With ``all_samples`` the first violation of the run is also remembered (``first``).
         """
+        m, h = m_blk[:i1 - i0], h_blk[:i1 - i0]
         dt = self.dt
         qd = v[:, 6:]
         qd_prev = qd[i0 - 1] if i0 > 0 else np.zeros(qd.shape[1])
         qdd = np.diff(np.vstack((qd_prev, qd[i0:i1])), axis=0) / dt
         self.qdd[i0:i1] = qdd
-        mb, mbm = m[i0:i1, :6, :6], m[i0:i1, :6, 6:]
-        rhs = np.einsum('kij,kj->ki', mbm, qdd) + h[i0:i1, :6]
+        mb, mbm = m[:, :6, :6], m[:, :6, 6:]
+        rhs = np.einsum('kij,kj->ki', mbm, qdd) + h[:, :6]
         a_b = -np.linalg.solve(mb, rhs[:, :, None])[:, :, 0]
-        tau = (h[i0:i1, 6:] + np.einsum('kij,kj->ki', m[i0:i1, 6:, 6:], qdd)
-               + np.einsum('kij,kj->ki', m[i0:i1, 6:, :6], a_b))
+        tau = (h[:, 6:] + np.einsum('kij,kj->ki', m[:, 6:, 6:], qdd)
+               + np.einsum('kij,kj->ki', m[:, 6:, :6], a_b))
         self.tau[i0:i1] = tau
         # States at t_{j+1} for j in [i0, i1): rows i0+1 .. i1 of qfull, the last is q_next.
         k_tot = qfull.shape[0]

@@ -11,13 +11,15 @@ velocities are continuous (C1); accelerations jump at waypoints.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicHermiteSpline
 
-MAX_SAMPLES = 100_000     # bounds memory (a 13x13 mass matrix per sample) and run time
+MAX_SAMPLES = 100_000     # bounds the per-sample arrays of a run and its run time
 
 
 class TaskError(ValueError):
@@ -187,6 +189,11 @@ class EeTrajectory:
         return out
 
 
+def _geodesic(r0: np.ndarray, axis_angle: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``R_0 exp(s_i log(R_0^T R_1))`` per sample (straight-line orientation)."""
+    return np.array([r0 @ pin.exp3(si * axis_angle) for si in s])
+
+
 @dataclass
 class CartesianPath:
     """Sampled straight-line pose path from ``start`` to ``goal`` (inertial frame, Section 3.1).
@@ -198,9 +205,18 @@ class CartesianPath:
 
     times: np.ndarray           # (s+1,)
     position: np.ndarray        # (s+1, 3)
-    rotation: np.ndarray        # (s+1, 3, 3)
+    # (s+1, 3, 3), or a picklable callable that computes them on first use of ``rotation``
+    # (open-loop pose tracking, the MLCC/PSO hot path, integrates the velocity only).
+    rotation_samples: np.ndarray | Callable[[], np.ndarray]
     velocity: np.ndarray        # (s+1, 6) [v; w], inertial
     path_rate: np.ndarray       # (s+1,) ds/dt of the straight line (zero for waypoint paths)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(s+1, 3, 3) desired end-effector orientation per sample."""
+        if callable(self.rotation_samples):
+            self.rotation_samples = self.rotation_samples()
+        return self.rotation_samples
 
     @classmethod
     def straight_line(cls, start: pin.SE3, goal: pin.SE3, profile: TrapezoidalProfile,
@@ -213,7 +229,7 @@ class CartesianPath:
         axis_angle = pin.log3(start.rotation.T @ goal.rotation)
         w_dir = start.rotation @ axis_angle
         position = start.translation + s[:, None] * dp
-        rotation = np.array([start.rotation @ pin.exp3(si * axis_angle) for si in s])
+        rotation = functools.partial(_geodesic, start.rotation.copy(), axis_angle, s)
         velocity = np.c_[ds[:, None] * dp, ds[:, None] * w_dir]
         return cls(times, position, rotation, velocity, ds)
 

@@ -165,3 +165,27 @@ def test_process_executor_identical_to_serial(start_method):
         assert ex.map(abs, [-3, 1, -2, 5, -7]) == [3, 1, 2, 5, 7]
         par = particle_swarm(np.linalg.norm, lo, hi, st, map_fn=ex.map)
     assert par.history == serial.history and np.array_equal(par.x_best, serial.x_best)
+
+
+def _blas_threads(_x=None):
+    from threadpoolctl import threadpool_info
+
+    return sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'})
+
+
+def test_evaluations_run_with_one_blas_thread():
+    """Serial maps and pool workers evaluate with one BLAS thread; the caller's setting returns.
+
+    Idle OpenBLAS threads spin after each call and take the cores from the other workers.
+    """
+    pytest.importorskip('threadpoolctl')
+    import numpy.linalg  # noqa: F401  (BLAS loaded)
+
+    before = _blas_threads()
+    if before == [1]:
+        pytest.skip('BLAS already runs one thread here: nothing to observe')
+    with SerialExecutor() as ex:
+        assert ex.map(_blas_threads, [0, 1]) == [[1], [1]]
+    assert _blas_threads() == before
+    with ProcessExecutor(2) as ex:
+        assert ex.map(_blas_threads, [0, 1, 2]) == [[1], [1], [1]]

@@ -202,7 +202,9 @@ public:
     Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(q_state.ptr, nq_);
     Eigen::VectorXd v(nv_), step(nv_), q_next(nq_), qd_prev = Eigen::VectorXd::Zero(n);
     Eigen::VectorXd qdd(n), tau(n), qd(n), x;
-    pinocchio::Data::Matrix6x jac(6, nv_);
+    // The frame Jacobian: the columns of the joints supporting the EE frame are written every
+    // sample, the others stay zero.
+    pinocchio::Data::Matrix6x jac = pinocchio::Data::Matrix6x::Zero(6, nv_);
     Eigen::Matrix<double, 6, Dynamic> j_bm(6, n), j_star(6, n);
     Eigen::Matrix<double, 6, 6> a_at;
     Eigen::Matrix<double, 6, 1> y, rhs, a_b;
@@ -215,7 +217,6 @@ public:
       for (i = 0; i < stop; ++i)
       {
         Eigen::Map<Eigen::VectorXd>(qfull.ptr + i * nq_, nq_) = q;
-        jac.setZero();
 #if PINOCCHIO_VERSION_AT_LEAST(4, 0, 0)
         // WORLD convention: crba also leaves the placements oMi and the joint Jacobians data.J,
         // from which getFrameJacobian reads the frame Jacobian without a second kinematics pass
@@ -235,7 +236,9 @@ public:
           singular = i;
           break;
         }
-        j_bm = -llt_b.solve(M.topRightCorner(6, n));
+        j_bm = M.topRightCorner(6, n);
+        llt_b.solveInPlace(j_bm);
+        j_bm = -j_bm;
         j_star.noalias() = jac.leftCols<6>() * j_bm;
         j_star += jac.rightCols(n);
         a_at.noalias() = j_star * j_star.transpose();
