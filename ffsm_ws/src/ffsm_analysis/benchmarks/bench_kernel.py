@@ -108,7 +108,7 @@ def bare_track(sc, tr):
     def once():
         bufs = (np.zeros((k, nq)), np.zeros((k, n + 6)), np.zeros((k, n)), np.zeros((k, n)),
                 np.zeros((k, 3)))
-        return mot.track(tr.path.velocity, tr.task.dt, False, 32, none, tr.q0.copy(), *bufs)
+        return mot.track(tr.path.velocity, tr.task.dt, False, none, tr.q0.copy(), *bufs)
     return once
 
 

@@ -166,10 +166,9 @@ def track(tracker: Any, early_exit: bool) -> Any | None:
 
     The kernel checks every sample as it is computed, in the order of the Python block checker
     (qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j; within a family the largest excess), and
-    with ``early_exit`` stops at the end of the ``CHECK_BLOCK``-aligned block holding the first
-    violation, where the Python loop's block check stops it: violation, stop sample and arrays
-    are the Python loop's.  No mass matrices or bias forces are kept (the Python loop stores
-    them per sample for its block checks).
+    with ``early_exit`` stops at the sample of the first violation, as the Python loop does:
+    violation, stop sample and arrays are the Python loop's.  No mass matrices or bias forces
+    are kept (the Python loop keeps those of one block for its block checks).
     """
     global _WARNED
     reason = fallback_reason(tracker)
@@ -178,8 +177,6 @@ def track(tracker: Any, early_exit: bool) -> Any | None:
             _WARNED = True
             _LOG.warning('%s: tracking runs on the Python loop', reason)
         return None
-    from . import tracking
-
     mot = _motion(tracker.system)
     checks = _checks(tracker)
     path = tracker.path
@@ -195,8 +192,7 @@ def track(tracker: Any, early_exit: bool) -> Any | None:
     qdd, tau = np.zeros((k_tot, n)), np.zeros((k_tot, n))
     euler = np.zeros((k_tot, 3))
     done, singular, sample, fam_i, index, value = mot.track(
-        vel, dt, bool(early_exit), tracking.CHECK_BLOCK, checks, q, qfull, v_arr, qdd, tau,
-        euler)
+        vel, dt, bool(early_exit), checks, q, qfull, v_arr, qdd, tau, euler)
     STATS['kernel_calls'] += 1
     STATS['samples'] += done + (singular >= 0)
     violation = None

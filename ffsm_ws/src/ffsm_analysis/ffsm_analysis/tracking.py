@@ -94,7 +94,11 @@ class TrackingTask:
 
 @dataclass
 class TrackingResult:
-    """Motion and constraint record of one simulation (arrays truncated at an early exit)."""
+    """Motion and constraint record of one simulation.
+
+    With early exit an infeasible run's arrays end at the sample j of its first violation
+    (``violation.time`` is t_j, or t_{j+1} for the quantities sampled after the step: q, Phi_b).
+    """
 
     feasible: bool
     violation: Violation | None
@@ -371,10 +375,15 @@ class TrajectoryTracker:
                 block_start = done
                 if early_exit and found is not None:
                     violation = found
+                    done = checker.sample + 1          # the run ends at the violating sample
                     break
-        if not early_exit and block_start < done:
-            # A singular sample ended the run inside a block: fill the samples before it.
-            checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk, all_samples=True)
+        if block_start < done:
+            # A singular sample ended the run inside a block: check the samples before it (with
+            # early exit an earlier violation is the run's end, as in a per-sample check).
+            found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
+                                  all_samples=not early_exit)
+            if early_exit and found is not None:
+                violation, done = found, checker.sample + 1
         violation = violation or checker.first
         return self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
                            checker.euler, checker.ee_error)
@@ -453,6 +462,7 @@ class _BlockChecker:
         q0 = pin.Quaternion(tracker.q0[6], tracker.q0[3], tracker.q0[4], tracker.q0[5])
         self.q0_conj = np.array([-q0.x, -q0.y, -q0.z, q0.w])
         self.first: Violation | None = None
+        self.sample = -1                 # sample j of the violation check() returned last
 
     def _relative_euler(self, quat: np.ndarray) -> np.ndarray:
         cx, cy, cz, cw = self.q0_conj
@@ -514,6 +524,7 @@ class _BlockChecker:
         j = int(np.argmax(bad[order][r]))
         t = float(self.times[i0 + r]) + (dt if fam.after_step else 0.0)
         found = fam.violation(block[fam.quantity][r], j, t)
+        self.sample = i0 + r
         if all_samples:
             self.first = self.first or found
         return found

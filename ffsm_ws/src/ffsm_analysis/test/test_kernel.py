@@ -81,8 +81,8 @@ def test_mlcc_identical_on_both_paths(monkeypatch, scenarios, name, conf):
 def test_early_exit_runs_identical(monkeypatch, scenarios, name, conf):
     """Early-exit runs over lambda: same violation, same stop sample (array length), same arrays.
 
-    The kernel checks every sample as it computes it and runs on to the end of the violation's
-    block; the Python loop checks every CHECK_BLOCK samples: both stop at the same sample.
+    The kernel checks every sample as it computes it, the Python loop every CHECK_BLOCK
+    samples: both end the run at the sample of the first violation (asserted from its time).
     """
     sc = scenarios[name]
     tr = tracker(sc, conf)
@@ -94,8 +94,11 @@ def test_early_exit_runs_identical(monkeypatch, scenarios, name, conf):
         assert (cc.feasible, cc.complete) == (py.feasible, py.complete)
         assert (py.violation is None) == (cc.violation is None)
         if py.violation is not None:
+            v = py.violation
             assert (cc.violation.kind, cc.violation.index, cc.violation.time) == (
-                py.violation.kind, py.violation.index, py.violation.time)
+                v.kind, v.index, v.time)
+            after = v.kind in (ConstraintKind.JOINT_ANGLE, ConstraintKind.BASE_ATTITUDE)
+            assert py.times[-1] + (tr.task.dt if after else 0.0) == pytest.approx(v.time)
         assert_same_motion(cc, py)
         lengths.add(py.times.size)
     assert len(lengths) > 1          # the sweep stops at different blocks
@@ -262,18 +265,18 @@ def test_kernel_rejects_wrong_arrays(scenarios):
     nq, nv, n = s.model.nq, s.model.nv, s.n
     k = 4
     checks = ext.Checks([(0, True, False, -np.ones(n), np.ones(n))], np.r_[0.0, 0.0, 0.0, 1.0])
-    args = [np.zeros((k, 6)), 0.1, True, 32, checks, np.zeros(nq), np.zeros((k, nq)),
+    args = [np.zeros((k, 6)), 0.1, True, checks, np.zeros(nq), np.zeros((k, nq)),
             np.zeros((k, nv)), np.zeros((k, n)), np.zeros((k, n)), np.zeros((k, 3))]
     bad = list(args)
-    bad[7] = np.zeros((k, nv))[:, ::1].T.copy().T           # Fortran order: refused, not copied
+    bad[6] = np.zeros((k, nv))[:, ::1].T.copy().T           # Fortran order: refused, not copied
     with pytest.raises(ValueError, match='C-contiguous'):
         mot.track(*bad)
     bad = list(args)
-    bad[8] = np.zeros((k + 1, n))
+    bad[7] = np.zeros((k + 1, n))
     with pytest.raises(ValueError, match='shapes'):
         mot.track(*bad)
     bad = list(args)
-    bad[4] = ext.Checks([(3, False, False, -np.ones(3), np.ones(3))], np.r_[0.0, 0.0, 0.0, 1.0])
+    bad[3] = ext.Checks([(3, False, False, -np.ones(3), np.ones(3))], np.r_[0.0, 0.0, 0.0, 1.0])
     with pytest.raises(ValueError, match='family does not match'):
         mot.track(*bad)
     with pytest.raises(ValueError, match='quantity'):

@@ -11,8 +11,8 @@
 //   dynamics, tau = the joint rows (the Python checker's formula), q <- integrate(q, v dt),
 //   Phi_b(t_{i+1}) = ZYX Euler angles of R_b0^T R_b,
 // then the constraint families (Checks, built from ffsm_analysis.constraints) in the paper's
-// order.  The first violation stops the run at the end of its CHECK_BLOCK-aligned block, as the
-// Python loop does, so the stop sample, the violation and the arrays are the Python loop's.
+// order.  With early exit the run ends at the sample of the first violation, as the Python loop
+// does (its block checks find the same sample), so the violation and the arrays are its own.
 // The pinocchio::Model is the live pin.Model of the Python side (payload fused by
 // FreeFloatingManipulator.set_payload), reached through boost.python's converter registry, so
 // nothing of the model is copied and the call sequence runs against the same libpinocchio the
@@ -173,8 +173,8 @@ public:
   // family, index, value): the samples simulated, the singular sample or -1 (H_b or J* J*^T not
   // positive definite: nothing of it is written but q), and the first violation (sample i,
   // family order, joint/axis index, the quantity's value; sample -1: none).  early_exit: stop at
-  // the end of the violation's block of `block` samples.
-  py::tuple track(const py::array & vel_a, double dt, bool early_exit, std::int64_t block,
+  // that sample.
+  py::tuple track(const py::array & vel_a, double dt, bool early_exit,
                   const Checks & checks, const py::array & q_a, const py::array & qfull_a,
                   const py::array & v_a, const py::array & qdd_a, const py::array & tau_a,
                   const py::array & euler_a)
@@ -191,7 +191,7 @@ public:
     if (vel.shape[1] != 6 || q_state.shape[0] != nq_ || qfull.shape[0] != k
         || qfull.shape[1] != nq_ || v_out.shape[0] != k || v_out.shape[1] != nv_
         || qdd_out.shape[0] != k || qdd_out.shape[1] != n || tau_out.shape[0] != k
-        || tau_out.shape[1] != n || eul_out.shape[0] != k || eul_out.shape[1] != 3 || block < 1
+        || tau_out.shape[1] != n || eul_out.shape[0] != k || eul_out.shape[1] != 3
         || !(dt > 0.0))
       throw py::value_error("ffsm_kernel: array shapes do not match the model and the path");
     const std::int64_t dims[5] = {n, n, 3, n, 1};
@@ -305,23 +305,13 @@ public:
               v_family = static_cast<std::int64_t>(fi);
               v_index = arg;
               v_value = xs[arg];
-              if (early_exit) stop = std::min(k, (i / block + 1) * block);
+              if (early_exit) stop = i + 1;
               break;
             }
           }
         }
         if (has_next) q.swap(q_next);
       }
-    }
-    if (singular >= 0 && early_exit)
-    {
-      // The Python loop checks complete blocks only: the samples of the singular sample's
-      // block before it keep no torques, accelerations or attitudes (and no violation).
-      const std::int64_t a = (singular / block) * block;
-      std::fill(qdd_out.ptr + a * n, qdd_out.ptr + singular * n, 0.0);
-      std::fill(tau_out.ptr + a * n, tau_out.ptr + singular * n, 0.0);
-      std::fill(eul_out.ptr + std::min(a + 1, k) * 3, eul_out.ptr + std::min(singular + 1, k) * 3,
-                0.0);
     }
     if (singular >= 0) v_sample = -1;
     Eigen::Map<Eigen::VectorXd>(q_state.ptr, nq_) = q;
@@ -353,7 +343,7 @@ PYBIND11_MODULE(_ffsm_kernel, m)
   py::class_<Motion>(m, "Motion")
     .def(py::init<py::object, std::int64_t>(), py::arg("model"), py::arg("ee_frame"))
     .def("track", &Motion::track, py::arg("vel"), py::arg("dt"), py::arg("early_exit"),
-         py::arg("block"), py::arg("checks"), py::arg("q_state"), py::arg("qfull"), py::arg("v"),
+         py::arg("checks"), py::arg("q_state"), py::arg("qfull"), py::arg("v"),
          py::arg("qdd"), py::arg("tau"), py::arg("euler"),
          "One run: (done, singular, violation sample, family, index, value).");
 }
