@@ -46,15 +46,18 @@ def one_blas_thread() -> contextlib.AbstractContextManager:
     return threadpool_limits(1, user_api='blas')
 
 
-class OneBlasThread:
-    """Picklable wrapper: ``fn(x)`` with one BLAS thread (dask workers are not ours to limit)."""
+class ChunkOneBlasThread:
+    """Picklable ``xs -> [fn(x) for x in xs]`` with one BLAS thread during the chunk.
+
+    Dask workers are not ours to limit for good: the limit holds for the chunk only.
+    """
 
     def __init__(self, fn: Callable[[Any], Any]) -> None:
         self.fn = fn
 
-    def __call__(self, x: Any) -> Any:
+    def __call__(self, xs: list) -> list:
         with one_blas_thread():
-            return self.fn(x)
+            return [self.fn(x) for x in xs]
 
 
 def scenario_key(scenario: Any) -> Any:
@@ -226,6 +229,9 @@ class ProcessExecutor(Executor):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+CHUNKS_PER_WORKER = 4
+
+
 class DaskExecutor(Executor):
     """dask.distributed cluster at ``address`` (``tcp://host:8786``) or an existing ``Client``.
 
@@ -233,7 +239,8 @@ class DaskExecutor(Executor):
     (:func:`cached_scenario`).  A client created here is closed by :meth:`close`; a client passed
     in is left open.  A scheduler address is operator configuration (node parameter
     ``dask_scheduler_address``), never request data: a dask client unpickles what the cluster
-    sends back.
+    sends back.  Items go out in ``CHUNKS_PER_WORKER`` chunks per worker; a cancel stops the
+    chunks not yet started.
     """
 
     def __init__(self, address: Any) -> None:
@@ -259,7 +266,14 @@ class DaskExecutor(Executor):
             raise RuntimeError('DaskExecutor: already closed')
         from distributed import wait
 
-        futures = self._client.map(OneBlasThread(fn), list(items), pure=False)
+        # Chunks rather than one task per item: a PSO particle takes ~25 ms, of the order of
+        # dask's own cost per task (measured 15 ms per task on 2 cores, scheduler included);
+        # CHUNKS_PER_WORKER chunks per worker keep the load balanced.
+        xs = list(items)
+        n_chunks = max(min(len(xs), CHUNKS_PER_WORKER * self.workers), 1)
+        bounds = [round(i * len(xs) / n_chunks) for i in range(n_chunks + 1)]
+        chunks = [xs[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        futures = self._client.map(ChunkOneBlasThread(fn), chunks, pure=False)
         try:
             while cancel is not None:
                 try:
@@ -269,7 +283,7 @@ class DaskExecutor(Executor):
                     if cancel():
                         self._client.cancel(futures)
                         raise EvaluationCanceled from None
-            return list(self._client.gather(futures))
+            return [y for chunk in self._client.gather(futures) for y in chunk]
         finally:
             for fut in futures:
                 fut.release()

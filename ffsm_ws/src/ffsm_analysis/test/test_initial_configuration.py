@@ -105,6 +105,9 @@ def test_dask_identical_to_serial(serial_tiny):
                                   dashboard_address=None) as cluster:
         with DaskExecutor(cluster.scheduler_address) as ex:
             assert ex.workers == 2
+            xs = [(-1) ** i * i for i in range(23)]            # 8 chunks of 2-3, in order
+            assert ex.map(abs, xs) == list(range(23))
+            assert ex.map(abs, [-5]) == [5] and ex.map(abs, []) == []
             r = optimize_initial_configuration(SCEN, TINY, ex, task_overrides=FAST)
     assert r.history == serial_tiny.history
     assert np.array_equal(r.q_r_best, serial_tiny.q_r_best)
