@@ -94,11 +94,21 @@ def fallback_reason(tracker: Any) -> str | None:
         if m == 'compiled':
             raise KernelUnavailable(_REASON)
         return _REASON
-    got = _REASONS.get(tracker)
+    return _per_tracker(tracker)[1]
+
+
+# Per tracker, built on first use: (its families, the tracker's fallback reason, the extension's
+# Checks or None).  Kept beside the tracker, not on it, so that trackers stay picklable.
+_TRACKERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _per_tracker(tracker: Any) -> tuple:
+    got = _TRACKERS.get(tracker)
     if got is None or got[0] is not tracker.families:
-        got = (tracker.families, _tracker_reason(tracker))
-        _REASONS[tracker] = got
-    return got[1]
+        reason = _tracker_reason(tracker)
+        got = (tracker.families, reason, None if reason is not None else _checks(tracker))
+        _TRACKERS[tracker] = got
+    return got
 
 
 def _tracker_reason(tracker: Any) -> str | None:
@@ -121,7 +131,6 @@ def _tracker_reason(tracker: Any) -> str | None:
     return None
 
 
-_REASONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _MOTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -137,25 +146,16 @@ def _motion(system: Any) -> Any:
     return mot[2]
 
 
-_CHECKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def _checks(tracker: Any) -> Any:
     """The extension's constraint families of ``tracker`` (its limits, initial base attitude)."""
-    got = _CHECKS.get(tracker)
-    if got is None or got[0] is not tracker.families:
-        specs = []
-        for f in tracker.families:
-            if isinstance(f, MagnitudeConstraint):
-                lo, hi = -np.asarray(f.limit, dtype=float), np.asarray(f.limit, dtype=float)
-            else:
-                lo, hi = np.asarray(f.lo, dtype=float), np.asarray(f.hi, dtype=float)
-            specs.append((QUANTITIES[f.quantity], isinstance(f, MagnitudeConstraint),
-                          bool(f.after_step), lo, hi))
-        q0 = tracker.q0
-        got = (tracker.families, _EXT.Checks(specs, np.array([-q0[3], -q0[4], -q0[5], q0[6]])))
-        _CHECKS[tracker] = got
-    return got[1]
+    specs = []
+    for f in tracker.families:
+        magnitude = isinstance(f, MagnitudeConstraint)
+        lo, hi = ((-np.asarray(f.limit, dtype=float), np.asarray(f.limit, dtype=float))
+                  if magnitude else (np.asarray(f.lo, dtype=float), np.asarray(f.hi, dtype=float)))
+        specs.append((QUANTITIES[f.quantity], magnitude, bool(f.after_step), lo, hi))
+    q0 = tracker.q0
+    return _EXT.Checks(specs, np.array([-q0[3], -q0[4], -q0[5], q0[6]]))
 
 
 def track(tracker: Any, early_exit: bool) -> Any | None:
@@ -178,7 +178,7 @@ def track(tracker: Any, early_exit: bool) -> Any | None:
             _LOG.warning('%s: tracking runs on the Python loop', reason)
         return None
     mot = _motion(tracker.system)
-    checks = _checks(tracker)
+    checks = _per_tracker(tracker)[2]
     path = tracker.path
     vel = path.velocity
     if not (vel.flags.c_contiguous and vel.dtype == np.float64):
