@@ -126,6 +126,12 @@ def watch_parent(parent_pid: int, period: float = 0.5) -> None:
 
 def _worker_init(parent_pid: int, initializer: Callable[..., None] | None,
                  initargs: tuple) -> None:
+    import signal
+
+    # A forked worker inherits the node's signal set-up (nodes.arm_hard_deadline): it must die
+    # of the SIGTERM that terminates it.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.set_wakeup_fd(-1)
     watch_parent(parent_pid)
     import numpy.linalg  # noqa: F401  (both BLAS libraries loaded, then limited for good:
     import scipy.linalg  # noqa: F401   this worker process only evaluates)

@@ -343,3 +343,36 @@ def test_busy_node_stops_on_signal_and_its_workers_die(tmp_path, sig):
         executor.shutdown()
         client.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+HANGING_NODE = '''
+import sys, time
+from ffsm_analysis import nodes
+def make_node():
+    print('ready', flush=True)
+    time.sleep(600)             # never returns: the spin never starts, nothing ends the process
+nodes.spin(make_node, 1, sys.argv[1:])
+'''
+
+
+def test_signal_ends_a_process_whose_spin_never_returns():
+    """SIGTERM ends a node process within HARD_DEADLINE_S even if no callback ever returns.
+
+    rclpy's handler shuts the context down, which cannot interrupt a blocked main thread; the
+    deadline thread armed by ``nodes.spin`` ends the process anyway (without it this hangs).
+    """
+    from ffsm_analysis.nodes import HARD_DEADLINE_S
+
+    proc = subprocess.Popen([sys.executable, '-c', HANGING_NODE], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert proc.stdout.readline().strip() == 'ready'
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=HARD_DEADLINE_S + 10.0)
+        elapsed = time.monotonic() - t0
+        assert HARD_DEADLINE_S - 1.0 < elapsed < HARD_DEADLINE_S + 5.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

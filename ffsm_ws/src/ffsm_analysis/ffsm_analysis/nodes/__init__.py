@@ -6,6 +6,42 @@ from collections.abc import Callable
 from typing import Any
 
 GRACE_S = 3.0
+# From the first SIGINT/SIGTERM on, the process ends within this many seconds whatever its
+# threads do (a graceful shutdown takes at most about GRACE_S after the spin returns).
+HARD_DEADLINE_S = 2.0 * GRACE_S + 1.0
+
+
+def _ignore(signum: int, frame: Any) -> None:
+    """Python-level SIGTERM handler: rclpy's own handler does the work and chains to it."""
+
+
+def arm_hard_deadline() -> None:
+    """End the process ``HARD_DEADLINE_S`` after the first SIGINT/SIGTERM, from a thread.
+
+    rclpy's signal handlers end the spin by shutting the context down; should that never
+    reach the executor (a shutdown racing a busy callback was seen to hang), nothing would end
+    the process.  Python's C-level handler writes every signal that has a Python handler to the
+    wakeup fd at once, independently of the main thread, and rclpy chains to the Python handlers
+    installed before ``rclpy.init``: a daemon thread reading that fd starts the deadline.  Call
+    from the main thread before ``rclpy.init``.
+    """
+    import os
+    import signal
+    import threading
+
+    if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
+        signal.signal(signal.SIGTERM, _ignore)
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+
+    def watch() -> None:
+        os.read(r, 1)
+        timer = threading.Timer(HARD_DEADLINE_S, lambda: os._exit(0))
+        timer.daemon = True
+        timer.start()
+
+    threading.Thread(target=watch, name='ffsm-signal-deadline', daemon=True).start()
 
 
 def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = None) -> None:
@@ -13,7 +49,9 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
 
     SIGINT and SIGTERM (rclpy's handlers) end the spin; then the node's ``request_stop()`` (if
     any) makes running jobs stop within one evaluation, and a watchdog ends the process after
-    ``GRACE_S`` seconds should a callback still be busy (worker processes exit with it).
+    ``GRACE_S`` seconds should a callback still be busy (worker processes exit with it), and
+    :func:`arm_hard_deadline` ends it ``HARD_DEADLINE_S`` after the signal should the spin not
+    return at all.
     Ctrl-C in a ``ros2 launch`` terminal interrupts a node twice (the terminal signals the whole
     process group, launch forwards SIGINT once more): further interrupts are ignored once the
     shutdown has begun, so that it completes and the node exits with status 0.
@@ -25,6 +63,7 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
+    arm_hard_deadline()
     rclpy.init(args=args)
     node = None
     executor = None
