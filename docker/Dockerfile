@@ -21,7 +21,11 @@ RUN apt-get update \
  && rosdep update --rosdistro "${ROS_DISTRO}" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "${ROS_DISTRO}" \
  && apt-get install -y --no-install-recommends python3-dask python3-distributed python3-threadpoolctl \
+    python3-pip \
  && rm -rf /var/lib/apt/lists/*
+# PyPI-only dependencies (no rosdep key, no Debian package), pinned as in requirements.txt:
+# rosbags (planner record_bag), cma (CMA-ES of optimize_trajectory).
+RUN python3 -m pip install --no-cache-dir --break-system-packages rosbags==0.11.9 cma==4.6.0
 
 COPY ffsm_ws/src src
 RUN source "/opt/ros/${ROS_DISTRO}/setup.bash" \

@@ -32,7 +32,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- ffsm_mount expands arm .xacro files (ros-jazzy-xacro; pip: xacro) -->
   <exec_depend>xacro</exec_depend>
-  <!-- rosbags (MCAP recording, planner record_bag) is on PyPI only: pip (requirements.txt). -->
+  <!-- rosbags (MCAP recording, planner record_bag) and cma (CMA-ES, optimize_trajectory) are on
+       PyPI only: pip (requirements.txt, docker/Dockerfile). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
        pip or apt (python3-dask python3-distributed); see docker/Dockerfile.  threadpoolctl (one
        BLAS thread per PSO evaluation; without it only the speed differs) likewise: pip or apt

@@ -31,6 +31,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveInitialConfiguration.srv"
   "action/AnalyzeCapacity.action"
   "action/OptimizeInitialConfiguration.action"
+  "action/OptimizeTrajectory.action"
   DEPENDENCIES builtin_interfaces geometry_msgs trajectory_msgs
 )
 

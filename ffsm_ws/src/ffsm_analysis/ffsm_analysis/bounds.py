@@ -80,6 +80,7 @@ class RequestBounds:
     max_task_samples: int = 20000         # total_time / control_period + 1
     max_polynomial_degree: int = 10       # payload c(lambda) polynomials
     max_trajectory_points: int = 1000     # task.ee_trajectory waypoints
+    max_trajectory_evaluations: int = 5000   # optimize_trajectory: candidates (MLCC searches)
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -92,13 +92,15 @@ def system(desc):
 TIERS = {
     'ros': {'test_nodes', 'test_node_tasks', 'test_node_security', 'test_fuzz', 'test_any_robot',
             'test_node_capacity', 'test_node_hardening', 'test_mounting_nodes',
-            'test_node_describe', 'test_new_arm_end_to_end'},
+            'test_node_describe', 'test_new_arm_end_to_end', 'test_node_trajectory'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli'},
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',
              'test_forensics'},
 }
 SLOW_TESTS = {                   # single core tests of several seconds (the fast lane skips them)
     'test_mlcc_matches_reference_search',
+    'test_optimized_path_beats_the_straight_line_and_reproduces_its_lambda',
+    'test_same_seed_same_result_and_pso_too',
 }
 SYSTEM_TESTS = {                 # tests of core modules that start processes of their own
     'test_workers_die_with_a_killed_parent', 'test_busy_node_stops_on_signal_and_its_workers_die',
@@ -109,7 +111,7 @@ SYSTEM_TESTS = {                 # tests of core modules that start processes of
     # worker process pools and dask clusters
     'test_process_executor_cancels_within_one_evaluation', 'test_dask_identical_to_serial',
     'test_sweep_serial_equals_process_pool', 'test_process_pool_identical_to_serial',
-    'test_worker_processes_build_the_mounted_model',
+    'test_worker_processes_build_the_mounted_model', 'test_process_pool_gives_the_serial_result',
 }
 
 

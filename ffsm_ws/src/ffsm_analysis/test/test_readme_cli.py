@@ -4,7 +4,8 @@ The `ros2 launch` line of the README starts the nodes (in its own process group,
 working folder), every other `ros2 ...` command of its bash blocks runs against them with a
 bounded timeout, and the launch is stopped with SIGINT, as Ctrl-C would, and must end cleanly.
 Substitutions (the only ones; the README says so): the optimization and the sweep run with
-``particles: 4``, ``generations: 2``, ``configurations: 3`` and ``lambda_grid_points: 11``.
+``particles: 4``, ``generations: 2``, ``configurations: 3``, ``lambda_grid_points: 11`` and
+``budget: 12``.
 
 Needs the real ``ros2`` (``make test`` installs it from ``../shared/ros2cli``); skipped with the
 reason otherwise.
@@ -27,7 +28,8 @@ ENV = separate_domain_env(1)      # the launched graph and the CLI: a domain of 
 ROS2 = shutil.which('ros2')
 SUBSTITUTIONS = [(r'particles: \d+', 'particles: 4'), (r'generations: \d+', 'generations: 2'),
                  (r'configurations: \d+', 'configurations: 3'),
-                 (r'lambda_grid_points: \d+', 'lambda_grid_points: 11')]
+                 (r'lambda_grid_points: \d+', 'lambda_grid_points: 11'),
+                 (r'budget: \d+', 'budget: 12')]
 
 pytestmark = pytest.mark.skipif(
     ROS2 is None or not README.is_file(),
@@ -68,6 +70,7 @@ def test_readme_commands_found():
     assert sum('/describe_robot' in c for c in cmds) == 2
     assert sum('ee_displacement' in c for c in cmds) == 1
     assert sum('/capacity_vs_duration' in c for c in cmds) == 1
+    assert sum('/optimize_trajectory' in c for c in cmds) == 1
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
@@ -129,6 +132,10 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
             assert 'points: []' in result and len(result.splitlines()) < 300, result[:3000]
         if 'analyze_capacity' in cmd:
             assert (cwd / 'ffsm_output' / 'sweep1' / 'sweep.json').is_file()
+        if 'optimize_trajectory' in cmd:
+            result = out[out.index('Result:'):]
+            assert 'straight_mlcc:' in result and 'evaluations: 12' in result, result[:3000]
+            assert result.count('time_from_start:') >= 21, result[:3000]
     elif '/ffsm/optimize_initial_configuration' in cmd:
         assert 'q_ini=' in out, out[-2000:]
 

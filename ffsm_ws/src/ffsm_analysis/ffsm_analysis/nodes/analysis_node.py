@@ -3,8 +3,10 @@
 Services (``ffsm_msgs``): ``/ffsm/evaluate_mlcc``, ``/ffsm/check_payload_feasibility``,
 ``/ffsm/solve_initial_configuration``, ``/ffsm/describe_robot`` (joints, limits and their
 sources, frames, masses, the end-effector pose of a configuration),
-``/ffsm/optimize_initial_configuration`` (blocking), and the action
-``/ffsm/optimize_initial_configuration`` (per-generation feedback, cancel).  Every
+``/ffsm/optimize_initial_configuration`` (blocking), the actions
+``/ffsm/optimize_initial_configuration`` (per-generation feedback, cancel),
+``/ffsm/analyze_capacity`` and ``/ffsm/optimize_trajectory`` (the maximum-payload path between
+two poses).  Every
 MLCC result, including the optimized configuration's, is published on ``/ffsm/mlcc_result``
 (reliable, transient local: late subscribers get the last one); the planner republishes its
 motion.
@@ -45,7 +47,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from ffsm_msgs.action import AnalyzeCapacity
+from ffsm_msgs.action import AnalyzeCapacity, OptimizeTrajectory
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import (
     DurationCapacity,
@@ -75,11 +77,14 @@ from ..mlcc import Binding, check_feasibility
 from ..mounting import SpacecraftSpec
 from ..outputs import default_output_root, output_target
 from ..parallel import make_executor
+from ..problem import Problem
 from ..results_io import write_sweep_outputs
 from ..sweeps import configuration_sweep
 from ..tracking import RunCanceled, TrajectoryTracker
+from ..trajectory_optimization import optimize_trajectory
 from . import ConfigurationError, Deadline, error_message, freeze_parameters, spin
 from . import conversions as cv
+from . import trajectory_goal as tg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -212,6 +217,10 @@ class AnalysisNode(Node):
         self.sweep_server = ActionServer(
             self, AnalyzeCapacity, 'analyze_capacity', self._sweep_execute,
             goal_callback=self._sweep_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=self.opt_group, result_timeout=int(max(1.0, keep)))
+        self.trajectory_server = ActionServer(
+            self, OptimizeTrajectory, 'optimize_trajectory', self._trajectory_execute,
+            goal_callback=self._trajectory_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
             callback_group=self.opt_group, result_timeout=int(max(1.0, keep)))
         self.get_logger().info(
             f"scenario '{self.scenario_name}' ({self.compute_scenario.model_file}), "
@@ -620,6 +629,88 @@ class AnalysisNode(Node):
                 goal_handle.succeed()
         except Exception as exc:  # noqa: BLE001 - a request never takes the node down
             result.error_code = self._report(exc, 'analyze_capacity')
+            result.error_msg = error_message(exc)
+            goal_handle.abort()
+        finally:
+            self._opt_lock.release()
+        return result
+
+    # --- maximum-payload trajectory between two poses (issue #21) ----------------------------
+    def _trajectory_goal(self, goal: OptimizeTrajectory.Goal) -> GoalResponse:
+        return self._screen_goal(goal, 'optimize_trajectory', self._check_trajectory)
+
+    def _check_trajectory(self, goal: Any) -> tg.TrajectoryGoal:
+        """Parse and price an optimize_trajectory goal (raises naming the field)."""
+        g = tg.parse_goal(goal, self.compute_scenario, self.bounds)
+        runs, samples = tg.goal_runs(g)
+        path = kernel.cost_path(int(g.task.mode), float(g.task.feedback_gain), g.task.momentum,
+                                g.task.redundancy, g.limits)
+        self.bounds.effort(runs, samples, path, 'optimize_trajectory', 'max_job_seconds')
+        return g
+
+    def _trajectory_execute(self, goal_handle: Any) -> OptimizeTrajectory.Result:
+        """CMA-ES / PSO over free paths, each candidate scored by the MLCC search."""
+        result = self._warn(OptimizeTrajectory.Result())
+        if not self._opt_lock.acquire(blocking=False):
+            result.error_code = result.BUSY
+            result.error_msg = 'another analysis job (sweep or optimization) is running'
+            goal_handle.abort()
+            return result
+        t0 = time.perf_counter()
+        try:
+            sc = self.compute_scenario
+            g = self._check_trajectory(goal_handle.request)
+            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
+                                lambda: self._canceled(goal_handle))
+
+            def progress(evaluations: int, best: float, _elapsed: float) -> bool:
+                goal_handle.publish_feedback(OptimizeTrajectory.Feedback(
+                    evaluations=evaluations, evaluations_total=g.settings.budget,
+                    best_lambda=float(best),
+                    elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
+                return bool(canceled())
+
+            problem = dataclasses.replace(Problem.from_overrides(self.source),
+                                          task=g.task_fields(), payload=g.payload,
+                                          limits=g.limits, search=g.search)
+            executor = make_executor(self.bounds.max_workers, self.dask_address,
+                                     scenario=self.source)
+            try:
+                res = optimize_trajectory(problem, g.task.q_ini, g.space, g.payload, g.search,
+                                          g.settings, executor, progress, canceled,
+                                          self.near_singular)
+            finally:
+                executor.close(terminate=canceled())
+            # What the client gets is the message: its MLCC is recomputed from the trajectory
+            # as read back from it (ns times, quaternions), so feeding it back reproduces it.
+            traj = tg.round_trip(res.trajectory)
+            task = dataclasses.replace(g.task, ee_trajectory=traj)
+            mlcc = evaluate_capacity(TrajectoryTracker(sc.system, task, g.limits), g.payload,
+                                     g.search, self.near_singular)
+            res.mlcc = mlcc
+            names, motion = sc.system.joint_names, bool(goal_handle.request.include_motion)
+            result.ee_trajectory = tg.trajectory_to_msg(traj)
+            result.mlcc = self._warn(cv.mlcc_to_msg(mlcc, task, g.payload, names, motion))
+            result.straight_mlcc = self._warn(cv.mlcc_to_msg(res.straight, g.task, g.payload,
+                                                             names, motion))
+            result.straight_same_duration_mlcc = self._warn(cv.mlcc_to_msg(
+                res.straight_same_duration, g.task, g.payload, names, motion))
+            tg.result_to_msg(res, result)
+            self.get_logger().info(
+                f'optimize_trajectory: lambda_max {mlcc.lambda_max:.4f} vs straight '
+                f'{res.straight.lambda_max:.4f} ({result.gain:.2f}x) after {res.evaluations} '
+                f'candidates, {res.wall_time:.1f} s{" (canceled)" if res.canceled else ""}')
+            if res.canceled:
+                result.error_code = result.CANCELED
+                result.error_msg = f'{canceled.message()}; the fields hold the best so far'
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                else:                           # deadline or shutdown: not a client's cancel
+                    goal_handle.abort()
+            else:
+                goal_handle.succeed()
+        except Exception as exc:  # noqa: BLE001 - a goal never takes the node down
+            result.error_code = self._report(exc, 'optimize_trajectory')
             result.error_msg = error_message(exc)
             goal_handle.abort()
         finally:
