@@ -93,6 +93,18 @@ def figure(path: Path, label: str, res: topt.TrajectoryOptimizationResult, sc, t
     plt.close(fig)
 
 
+def duration_figure(path: Path) -> None:
+    """lambda_max and each family's limit vs the duration, variant B's straight line."""
+    from ffsm_analysis.duration import capacity_vs_duration
+    from ffsm_analysis.figures import plot_capacity_vs_duration
+
+    sc = load_scenario('variant_base_inertia')
+    task = sc.task(sc.configuration('B'))
+    points = capacity_vs_duration(sc.system, task, sc.limits, sc.payload,
+                                  np.arange(55.0, 165.0, 5.0), sc.search)
+    plot_capacity_vs_duration(points, path, 'variant B, straight line: payload vs duration')
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--budget', type=int, default=600)
@@ -123,6 +135,7 @@ def main() -> None:
                      'candidates': res.evaluations})
         if args.figure is not None and i == 0:
             figure(args.figure / 'trajectory_optimization.png', label, res, sc, task)
+            duration_figure(args.figure / 'capacity_vs_duration.png')
     print()
     print(topt.gain_table(rows))
     if args.json:

@@ -185,3 +185,27 @@ def plot_attainable(lambda_max: Sequence[float], attainable: Sequence[Interval],
                   fontsize=7 if len(allowable) > 3 else 9)
     _legend(ax2, fontsize=7)
     return _save(fig, Path(path))
+
+
+def plot_capacity_vs_duration(points: Sequence[Any], path: str | Path, title: str = '') -> Path:
+    """lambda_max and each family's own limit versus the duration (issue #21, item 1).
+
+    ``points``: :class:`ffsm_analysis.duration.DurationCapacity` items whose results carry the
+    capacity breakdown (``family_limits``); a family that holds up to ``lambda_upper`` is drawn
+    at that value (the plot's top).
+    """
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    t = np.array([p.duration for p in points])
+    ax.plot(t, [p.result.lambda_max for p in points], 'k-o', lw=2.2, ms=4,
+            label='lambda_max (all families)')
+    names = [c.name for c in points[0].result.family_limits or ()]
+    for name in names:
+        lim = [next(c.lambda_limit for c in p.result.family_limits if c.name == name)
+               for p in points]
+        ax.plot(t, lim, '--', lw=1.2, label=f'{name} alone')
+    ax.set(xlabel='duration T [s] (uniform time scaling of the same path)',
+           ylabel='payload coefficient lambda', title=title or 'payload vs duration',
+           ylim=(0.0, 1.05 * max(p.result.lambda_upper for p in points)))
+    ax.grid(alpha=0.3)
+    _legend(ax, fontsize=8)
+    return _save(fig, Path(path))

@@ -7,9 +7,10 @@ MlccResult equals ``evaluate_mlcc`` of the same task; bad goals are rejected nam
 
 from builtin_interfaces.msg import Duration
 import pytest
-from ros_graph import Rejected, call, ros_graph, run_action
+from ros_graph import Rejected, call, ros_graph, run_action, wait_for
 
 from ffsm_msgs.action import OptimizeTrajectory
+from ffsm_msgs.msg import MlccResult
 from ffsm_msgs.srv import EvaluateMlcc, PlanMotion
 
 SCENARIO = 'variant_base_inertia'
@@ -45,6 +46,12 @@ def test_optimized_trajectory_is_usable_as_a_task_and_reproduces_its_lambda(ros)
     assert out.mlcc.lambda_max >= out.straight_mlcc.lambda_max
     assert out.gain == pytest.approx(out.mlcc.lambda_max / out.straight_mlcc.lambda_max)
     assert len(out.ee_trajectory.points) == 21
+    assert not out.mlcc.motion.joint_trajectory.points          # include_motion false
+    # Published with its motion on mlcc_result (the planner republishes it).
+    pub = wait_for(ros, MlccResult, ros['ns'] + '/mlcc_result',
+                   lambda m: m.lambda_max == out.mlcc.lambda_max
+                   and len(m.motion.joint_trajectory.points) > 0)
+    assert pub.motion.feasible
     # Fed back as is: the same lambda_max, bit for bit.
     req = EvaluateMlcc.Request()
     req.task.named_configuration = 'B'

@@ -690,7 +690,10 @@ class AnalysisNode(Node):
             res.mlcc = mlcc
             names, motion = sc.system.joint_names, bool(goal_handle.request.include_motion)
             result.ee_trajectory = tg.trajectory_to_msg(traj)
-            result.mlcc = self._warn(cv.mlcc_to_msg(mlcc, task, g.payload, names, motion))
+            result.mlcc = self._warn(cv.mlcc_to_msg(mlcc, task, g.payload, names, True))
+            self.result_pub.publish(result.mlcc)     # the planner republishes its motion
+            if not motion:
+                result.mlcc.motion = type(result.mlcc.motion)()
             result.straight_mlcc = self._warn(cv.mlcc_to_msg(res.straight, g.task, g.payload,
                                                              names, motion))
             result.straight_same_duration_mlcc = self._warn(cv.mlcc_to_msg(
