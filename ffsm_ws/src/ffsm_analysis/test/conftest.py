@@ -95,7 +95,7 @@ TIERS = {
             'test_node_describe', 'test_new_arm_end_to_end'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli'},
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',
-             'test_forensics'},
+             'test_forensics', 'test_time_optimal'},
 }
 SLOW_TESTS = {                   # single core tests of several seconds (the fast lane skips them)
     'test_mlcc_matches_reference_search',
