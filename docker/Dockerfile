@@ -13,7 +13,7 @@ WORKDIR /ws
 # ros-${ROS_DISTRO}-pinocchio (the compiled kernel ffsm_kernel builds against it, with apt's
 # pybind11-dev, eigen and boost.python), xacro to ros-${ROS_DISTRO}-xacro (ffsm_mount); dask
 # and threadpoolctl (one BLAS thread per PSO worker) have no rosdep key, so they come from apt
-# directly.
+# directly; toppra (time-optimal timing) is on PyPI only (pip, pinned as in requirements.txt).
 COPY ffsm_ws/src/ffsm_msgs/package.xml src/ffsm_msgs/package.xml
 COPY ffsm_ws/src/ffsm_analysis/package.xml src/ffsm_analysis/package.xml
 COPY ffsm_ws/src/ffsm_kernel/package.xml src/ffsm_kernel/package.xml
@@ -21,6 +21,8 @@ RUN apt-get update \
  && rosdep update --rosdistro "${ROS_DISTRO}" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "${ROS_DISTRO}" \
  && apt-get install -y --no-install-recommends python3-dask python3-distributed python3-threadpoolctl \
+    python3-pip \
+ && pip3 install --no-cache-dir --break-system-packages toppra==0.6.10 \
  && rm -rf /var/lib/apt/lists/*
 
 COPY ffsm_ws/src src

@@ -33,6 +33,8 @@
   <!-- ffsm_mount expands arm .xacro files (ros-jazzy-xacro; pip: xacro) -->
   <exec_depend>xacro</exec_depend>
   <!-- rosbags (MCAP recording, planner record_bag) is on PyPI only: pip (requirements.txt). -->
+  <!-- toppra (time-optimal timing, time_optimal.py) has no rosdep key and no apt package: pip
+       (requirements.txt, toppra==0.6.10; docker/Dockerfile installs it). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
        pip or apt (python3-dask python3-distributed); see docker/Dockerfile.  threadpoolctl (one
        BLAS thread per PSO evaluation; without it only the speed differs) likewise: pip or apt
