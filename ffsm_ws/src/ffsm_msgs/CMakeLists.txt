@@ -29,6 +29,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/OptimizeInitialConfiguration.srv"
   "srv/PlanMotion.srv"
   "srv/SolveInitialConfiguration.srv"
+  "srv/TimeOptimalTiming.srv"
   "action/AnalyzeCapacity.action"
   "action/OptimizeInitialConfiguration.action"
   DEPENDENCIES builtin_interfaces geometry_msgs trajectory_msgs

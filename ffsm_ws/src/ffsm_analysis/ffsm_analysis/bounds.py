@@ -80,6 +80,7 @@ class RequestBounds:
     max_task_samples: int = 20000         # total_time / control_period + 1
     max_polynomial_degree: int = 10       # payload c(lambda) polynomials
     max_trajectory_points: int = 1000     # task.ee_trajectory waypoints
+    max_time_optimal_grid_points: int = 1000   # time_optimal_timing: TOPP-RA grid points
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -46,7 +46,7 @@ import numpy as np
 
 from .constraints import ConstraintKind, Violation
 from .tracking import TrackingMode, TrackingResult, TrackingTask, TrajectoryTracker
-from .trajectory import EeTrajectory, TaskError
+from .trajectory import MAX_SAMPLES, EeTrajectory, TaskError
 
 DEFAULT_GRID_POINTS = 1000     # capped at the reference run's samples (all of them by default)
 MIN_GRID_POINTS = 10
@@ -99,11 +99,15 @@ class FreeFloatingDynamics:
 
 @dataclass(frozen=True)
 class TimeOptimalSettings:
-    """Grid points of TOPP-RA, the safety factor on its limits, retries of the final check."""
+    """Grid points of TOPP-RA, the safety factor on its limits, retries of the final check.
+
+    ``max_samples`` bounds the timed motion's control periods (a slow optimum of a long path).
+    """
 
     grid_points: int = DEFAULT_GRID_POINTS
     safety: float = DEFAULT_SAFETY
     max_retries: int = 3
+    max_samples: int = MAX_SAMPLES       # of the timed motion (a longer one is not checked)
 
     def validated(self, max_grid_points: int = MAX_GRID_POINTS) -> TimeOptimalSettings:
         """Check ranges; the error names the field."""
@@ -318,6 +322,9 @@ def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: A
                               'limits at this payload', attempt)
         sd, sdd = sol
         traj, total, topp = _timed_trajectory(ref, idx, sd, task.dt)
+        if round(total / task.dt) + 1 > st.max_samples:
+            return fail(None, f'the time-optimal duration {total:.6g} s needs more than '
+                              f'{st.max_samples} control periods (bound max_samples)', attempt)
         timed = dataclasses.replace(task, ee_trajectory=traj)
         check = TrajectoryTracker(system, timed, limits).simulate(payload, lam, early_exit=False,
                                                                   cancel=cancel)

@@ -32,6 +32,7 @@ from ffsm_msgs.srv import (
     OptimizeInitialConfiguration,
     PlanMotion,
     SolveInitialConfiguration,
+    TimeOptimalTiming,
 )
 
 SCENARIO = 'variant_base_inertia'
@@ -150,6 +151,7 @@ SERVICES = [
     (SolveInitialConfiguration, 'solve_initial_configuration', lambda r: r.error_code),
     (DescribeRobot, 'describe_robot', lambda r: r.error_code),
     (CapacityVsDuration, 'capacity_vs_duration', lambda r: r.error_code),
+    (TimeOptimalTiming, 'time_optimal_timing', lambda r: r.error_code),
     (PlanMotion, 'plan_motion', lambda r: r.error_code),
     (OptimizeInitialConfiguration, 'optimize_initial_configuration',
      lambda r: r.result.error_code),

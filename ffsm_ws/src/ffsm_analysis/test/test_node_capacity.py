@@ -128,3 +128,49 @@ def test_capacity_vs_duration_service(ros, sc):
         req.durations = bad
         out = call(ros, CapacityVsDuration, ros['ns'] + '/capacity_vs_duration', req)
         assert out.error_code == INVALID and field in out.error_msg, out.error_msg
+
+
+def test_time_optimal_timing_service(ros, sc):
+    """TOPP-RA through ROS equals the core (time_optimal.py); the returned trajectory, fed back
+    as TaskDefinition.ee_trajectory, passes check_payload_feasibility at the same lambda."""
+    from ffsm_analysis.time_optimal import TimeOptimalSettings, time_optimal_timing
+    from ffsm_msgs.srv import TimeOptimalTiming
+
+    req = TimeOptimalTiming.Request(payload_lambda=0.2, grid_points=200,
+                                    uniform_min_duration=30.0, uniform_max_duration=120.0)
+    req.task.named_configuration = 'A'
+    res = call(ros, TimeOptimalTiming, ros['ns'] + '/time_optimal_timing', req, timeout=120)
+    assert res.error_code == 0, res.error_msg
+    core = time_optimal_timing(sc.system, sc.task(sc.configuration('A')), sc.limits, sc.payload,
+                               0.2, TimeOptimalSettings(grid_points=200))
+    assert res.feasible and res.check.feasible and res.reason == ''
+    assert res.duration == pytest.approx(core.duration, abs=1e-9)
+    assert len(res.ee_trajectory.points) == 200 and res.safety == 0.98
+    assert 0.0 < res.duration < res.uniform_duration          # measured 51.2 s vs 76.7 s
+    feas = CheckPayloadFeasibility.Request(payload_lambda=0.2)
+    feas.task.named_configuration = 'A'
+    feas.task.ee_trajectory = res.ee_trajectory
+    out = call(ros, CheckPayloadFeasibility, ros['ns'] + '/check_payload_feasibility',
+               feas).result
+    assert out.error_code == 0 and out.feasible, out.error_msg
+    # Above the attitude ceiling of B no timing exists, and the answer says which family.
+    req.payload_lambda, req.uniform_max_duration, req.uniform_min_duration = 0.6, 0.0, 0.0
+    req.task.named_configuration = 'B'
+    res = call(ros, TimeOptimalTiming, ros['ns'] + '/time_optimal_timing', req, timeout=120)
+    assert res.error_code == 0 and not res.feasible and not res.ee_trajectory.points
+    assert res.check.first_violation.kind_name == 'base_attitude' and res.duration == 0.0
+    for field, value, needle in (('payload_lambda', -1.0, 'payload_lambda'),
+                                 ('payload_lambda', float('nan'), 'payload_lambda'),
+                                 ('grid_points', 5, 'grid_points'),
+                                 ('grid_points', 5000, 'max_time_optimal_grid_points'),
+                                 ('safety', 2.0, 'safety'),
+                                 ('uniform_max_duration', -3.0, 'uniform_min_duration')):
+        bad = TimeOptimalTiming.Request(payload_lambda=0.2, grid_points=50)
+        setattr(bad, field, value)
+        out = call(ros, TimeOptimalTiming, ros['ns'] + '/time_optimal_timing', bad)
+        assert out.error_code == INVALID and needle in out.error_msg, out.error_msg
+    empty = TimeOptimalTiming.Request(payload_lambda=0.2)
+    empty.task.control_period = Duration(sec=1)
+    empty.task.feedback_gain = 0.5
+    out = call(ros, TimeOptimalTiming, ros['ns'] + '/time_optimal_timing', empty)
+    assert out.error_code == INVALID and 'task.feedback_gain' in out.error_msg, out.error_msg

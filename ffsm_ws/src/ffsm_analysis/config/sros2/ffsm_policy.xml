@@ -20,6 +20,7 @@
             <service>optimize_initial_configuration</service>
             <service>describe_robot</service>
             <service>capacity_vs_duration</service>
+            <service>time_optimal_timing</service>
           </services>
           <actions execute="ALLOW">
             <action>optimize_initial_configuration</action>
@@ -68,6 +69,7 @@
             <service>/ffsm/optimize_initial_configuration</service>
             <service>/ffsm/describe_robot</service>
             <service>/ffsm/capacity_vs_duration</service>
+            <service>/ffsm/time_optimal_timing</service>
             <service>/ffsm/plan_motion</service>
           </services>
           <actions call="ALLOW">

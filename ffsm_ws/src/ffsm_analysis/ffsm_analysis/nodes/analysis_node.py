@@ -2,7 +2,8 @@
 
 Services (``ffsm_msgs``): ``/ffsm/evaluate_mlcc``, ``/ffsm/check_payload_feasibility``,
 ``/ffsm/solve_initial_configuration``, ``/ffsm/describe_robot`` (joints, limits and their
-sources, frames, masses, the end-effector pose of a configuration),
+sources, frames, masses, the end-effector pose of a configuration), ``/ffsm/capacity_vs_duration``,
+``/ffsm/time_optimal_timing`` (TOPP-RA timing of a path at one payload),
 ``/ffsm/optimize_initial_configuration`` (blocking), and the action
 ``/ffsm/optimize_initial_configuration`` (per-generation feedback, cancel).  Every
 MLCC result, including the optimized configuration's, is published on ``/ffsm/mlcc_result``
@@ -60,6 +61,7 @@ from ffsm_msgs.srv import (
     EvaluateMlcc,
     OptimizeInitialConfiguration,
     SolveInitialConfiguration,
+    TimeOptimalTiming,
 )
 
 from .. import kernel
@@ -77,6 +79,7 @@ from ..outputs import default_output_root, output_target
 from ..parallel import make_executor
 from ..results_io import write_sweep_outputs
 from ..sweeps import configuration_sweep
+from ..time_optimal import time_optimal_timing
 from ..tracking import RunCanceled, TrajectoryTracker
 from . import ConfigurationError, Deadline, error_message, freeze_parameters, spin
 from . import conversions as cv
@@ -194,6 +197,8 @@ class AnalysisNode(Node):
                             self._solve_ik, callback_group=self.ik_group)
         self.create_service(CapacityVsDuration, 'capacity_vs_duration',
                             self._capacity_vs_duration, callback_group=self.compute_group)
+        self.create_service(TimeOptimalTiming, 'time_optimal_timing',
+                            self._time_optimal_timing, callback_group=self.compute_group)
         self.create_service(DescribeRobot, 'describe_robot', self._describe,
                             callback_group=self.ik_group)
         self.opt_group = ReentrantCallbackGroup()
@@ -336,6 +341,67 @@ class AnalysisNode(Node):
             response.error_code = response.NONE
         except Exception as exc:  # noqa: BLE001 - a request never takes the node down
             response.error_code = self._report(exc, 'capacity_vs_duration')
+            response.error_msg = error_message(exc)
+        response.warnings = list(sc.warnings)
+        return response
+
+    def _time_optimal_timing(self, request: TimeOptimalTiming.Request,
+                             response: TimeOptimalTiming.Response) -> TimeOptimalTiming.Response:
+        """Time-optimal timing (``time_optimal.py``, TOPP-RA) of the task's path at one payload.
+
+        Priced as the reference run, one check per TOPP-RA attempt (each up to
+        ``max_task_samples``) and the optional uniform-scaling bisection.
+        """
+        sc = self.compute_scenario
+        try:
+            task, payload, tracker = self._problem(request)
+            lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
+            settings = cv.time_optimal_settings(request, tracker.path.samples, self.bounds)
+            lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
+            runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
+            if lo or hi:
+                if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
+                    raise cv.RequestError('uniform_min_duration, uniform_max_duration: need 0 < '
+                                          f'uniform_min_duration < uniform_max_duration s, got '
+                                          f'{lo:g}, {hi:g}')
+                self.bounds.samples(hi, task.dt)
+                steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
+                runs += steps * (int(round(hi / task.dt)) + 1)
+            self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
+                               'time_optimal_timing', 'max_service_seconds')
+            deadline = self._deadline()
+            try:
+                res = time_optimal_timing(sc.system, task, tracker.limits, payload, lam,
+                                          settings, deadline)
+                shortest = (minimum_duration(sc.system, task, tracker.limits, payload, lam, lo,
+                                             hi, deadline) if lo or hi else None)
+            except RunCanceled as exc:
+                raise RunCanceled(deadline.message()) from exc
+            names = sc.system.joint_names
+            response.feasible, response.reason = bool(res.feasible), res.reason
+            response.safety, response.attempts = float(res.safety), int(res.attempts)
+            if res.trajectory is not None:
+                response.ee_trajectory = cv.trajectory_to_msg(res.trajectory,
+                                                              sc.system.ee_frame_name)
+                response.duration = float(res.duration)
+                response.topp_duration = float(res.topp_duration)
+            run = res.check if res.check is not None else res.reference
+            response.check = self._warn(cv.feasibility_to_msg(run, lam, payload, names,
+                                                              request.include_motion))
+            if res.violation is not None:
+                response.check.first_violation = cv.binding_to_msg(Binding.of(res.violation),
+                                                                   names)
+            if shortest is not None:
+                response.uniform_duration = float(shortest.duration or 0.0)
+                if shortest.binding is not None:
+                    response.uniform_binding = cv.binding_to_msg(Binding.of(shortest.binding),
+                                                                 names)
+            response.error_code = response.NONE
+            self.get_logger().info(
+                f'time_optimal_timing: lambda {lam:g}: '
+                + (f'{res.duration:.6g} s' if res.duration else f'none ({res.reason})'))
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            response.error_code = self._report(exc, 'time_optimal_timing')
             response.error_msg = error_message(exc)
         response.warnings = list(sc.warnings)
         return response

@@ -40,6 +40,7 @@ from ..mlcc import SearchSettings
 from ..payload import Payload, PayloadError
 from ..poses import displaced, pose_text
 from ..redundancy import SCHEMES
+from ..time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
 from ..tracking import TrackingMode, TrackingResult, TrackingTask
 from ..trajectory import EeTrajectory, TaskError
 
@@ -58,6 +59,7 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_search_evaluations=2**62, max_task_samples=2**62,
                           max_polynomial_degree=2**16, max_trajectory_points=2**32,
                           max_lambda_upper=1e300, max_durations=2**32,
+                          max_time_optimal_grid_points=2**32,
                           max_service_seconds=1e300,
                           max_job_seconds=1e300)
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
@@ -184,6 +186,42 @@ def trajectory_from_msg(msg: MultiDOFJointTrajectory,
         return EeTrajectory.from_poses(times, poses, np.array(vels) if with_vel else None)
     except TaskError as exc:
         raise RequestError(str(exc)) from exc
+
+
+def trajectory_to_msg(traj: EeTrajectory, name: str) -> MultiDOFJointTrajectory:
+    """EeTrajectory -> ``TaskDefinition.ee_trajectory`` (inertial; see trajectory_from_msg)."""
+    out = MultiDOFJointTrajectory(joint_names=[name])
+    out.header.frame_id = 'inertial'
+    for i in range(traj.times.size):
+        vel = []
+        if traj.velocities is not None:
+            tw = Twist()
+            tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in traj.velocities[i, :3])
+            tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in traj.velocities[i, 3:])
+            vel = [tw]
+        out.points.append(MultiDOFJointTrajectoryPoint(
+            transforms=[se3_to_transform(traj.pose(i))], velocities=vel,
+            time_from_start=sec_to_duration(float(traj.times[i]))))
+    return out
+
+
+def time_optimal_settings(request: Any, samples: int,
+                          bounds: RequestBounds | None = None) -> TimeOptimalSettings:
+    """``TimeOptimalTiming`` request -> grid points and safety factor (checked).
+
+    ``grid_points`` 0: every sample of the path, capped by ``max_time_optimal_grid_points`` and
+    ``max_trajectory_points`` (the answer must be usable as a task); the timed motion is bounded
+    by ``max_task_samples``.
+    """
+    b = bounds or UNBOUNDED
+    g = int(request.grid_points)
+    if g == 0:
+        g = min(samples, b.max_time_optimal_grid_points, b.max_trajectory_points)
+    b.count(g, 'grid_points', 'max_time_optimal_grid_points')
+    b.count(g, 'grid_points', 'max_trajectory_points')
+    f = float(request.safety) or DEFAULT_SAFETY
+    return TimeOptimalSettings(grid_points=g, safety=f,
+                               max_samples=b.max_task_samples).validated(2**62)
 
 
 def default_start(scenario: Scenario, base: pin.SE3) -> str:
