@@ -252,13 +252,16 @@ def _utilization(dyn: FreeFloatingDynamics, path: Any, grid: np.ndarray, sd: np.
 
 
 def _timed_trajectory(ref: TrajectoryTracker, idx: np.ndarray, sd: np.ndarray,
-                      dt: float) -> tuple[EeTrajectory, float, float]:
-    """Waypoints at the grid (poses of the reference path), times from sd; rounded to dt."""
+                      dt: float) -> tuple[EeTrajectory, float, float] | None:
+    """Waypoints at the grid (poses of the reference path), times from sd; rounded to dt.
+
+    None when the path velocity vanishes over a segment (no finite timing).
+    """
     s = ref.path.times[idx]
     ds = np.diff(s)
     mean = 0.5 * (sd[:-1] + sd[1:])             # constant sdd per segment: dt = 2 ds / (sd0+sd1)
-    if np.any(mean <= 0.0):
-        raise TaskError('time-optimal timing: zero path velocity inside the path')
+    if np.any(mean <= 1e-300):
+        return None
     t = np.r_[0.0, np.cumsum(ds / mean)]
     topp = float(t[-1])
     total = max(1, math.ceil(topp / dt - 1e-9)) * dt
@@ -305,6 +308,8 @@ def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: A
     if first is not None:
         return fail(first, f'{first.kind.name.lower()} is violated along the path at this '
                            'payload: it does not depend on the timing, no timing helps')
+    if not (run.complete and np.all(np.isfinite(run.q))):
+        return fail(run.violation, 'the path could not be tracked at this payload')
     system.set_payload(payload, lam)
     dyn = FreeFloatingDynamics(system)
     path = SplineInterpolator(ref.path.times, run.q)
@@ -321,7 +326,11 @@ def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: A
             return fail(None, 'TOPP-RA: the path is not controllable within the rate/torque '
                               'limits at this payload', attempt)
         sd, sdd = sol
-        traj, total, topp = _timed_trajectory(ref, idx, sd, task.dt)
+        timing = _timed_trajectory(ref, idx, sd, task.dt)
+        if timing is None:
+            return fail(None, 'TOPP-RA: the path velocity vanishes inside the path (no finite '
+                              'timing within the limits at this payload)', attempt)
+        traj, total, topp = timing
         if round(total / task.dt) + 1 > st.max_samples:
             return fail(None, f'the time-optimal duration {total:.6g} s needs more than '
                               f'{st.max_samples} control periods (bound max_samples)', attempt)

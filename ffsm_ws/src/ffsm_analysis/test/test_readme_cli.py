@@ -68,6 +68,7 @@ def test_readme_commands_found():
     assert sum('/describe_robot' in c for c in cmds) == 2
     assert sum('ee_displacement' in c for c in cmds) == 1
     assert sum('/capacity_vs_duration' in c for c in cmds) == 1
+    assert sum('/time_optimal_timing' in c for c in cmds) == 1
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
@@ -109,6 +110,10 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
         assert kinds == ['joint_rate', 'base_attitude', 'base_attitude'], out[-2000:]
         t_min = float(re.search(r'minimum_duration=([-0-9.e]+)', out).group(1))
         assert 70.0 < t_min <= 80.0, out[-2000:]
+    elif '/ffsm/time_optimal_timing' in cmd:
+        t = float(re.search(r'\bduration=([-0-9.e]+)', out).group(1))
+        u = float(re.search(r'uniform_duration=([-0-9.e]+)', out).group(1))
+        assert 'feasible=True' in out and 0.0 < t < u, out[-2000:]
     elif '/ffsm/check_payload_feasibility' in cmd:
         assert 'feasible=True' in out, out[-2000:]
     elif '/ffsm/solve_initial_configuration' in cmd:
