@@ -39,6 +39,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import dataclasses
 from dataclasses import dataclass
+import logging
 import math
 from typing import Any
 
@@ -191,6 +192,10 @@ def _solve_topp(dyn: FreeFloatingDynamics, path: Any, grid: np.ndarray, limits: 
     """``(sd, sdd)`` on ``grid`` from TOPP-RA (rest to rest), None if uncontrollable."""
     import toppra.algorithm as algo
     import toppra.constraint as tc
+
+    # Its forward pass retries a step with x reduced by 0.1 % and logs a warning each time: a
+    # normal event on long grids, not for the node's log (failures are returned, not logged).
+    logging.getLogger('toppra').setLevel(logging.ERROR)
 
     n = dyn.n
     cons = []

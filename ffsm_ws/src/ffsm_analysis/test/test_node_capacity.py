@@ -171,6 +171,9 @@ def test_time_optimal_timing_service(ros, sc):
         assert out.error_code == INVALID and needle in out.error_msg, out.error_msg
     empty = TimeOptimalTiming.Request(payload_lambda=0.2)
     empty.task.control_period = Duration(sec=1)
-    empty.task.feedback_gain = 0.5
+    empty.task.tracking_mode = empty.task.MODE_POSITION_FIXED_BASE_ATTITUDE
     out = call(ros, TimeOptimalTiming, ros['ns'] + '/time_optimal_timing', empty)
-    assert out.error_code == INVALID and 'task.feedback_gain' in out.error_msg, out.error_msg
+    assert out.error_code == INVALID and 'task.mode' in out.error_msg, out.error_msg
+    out = call(ros, EvaluateMlcc, ros['ns'] + '/evaluate_mlcc',
+               _mlcc(ros, named_configuration='B'))
+    assert out.result.error_code == 0            # the node keeps serving

@@ -221,7 +221,8 @@ def time_optimal_settings(request: Any, samples: int,
     b.count(g, 'grid_points', 'max_trajectory_points')
     f = float(request.safety) or DEFAULT_SAFETY
     return TimeOptimalSettings(grid_points=g, safety=f,
-                               max_samples=b.max_task_samples).validated(2**62)
+                               max_samples=b.max_task_samples).validated(
+        b.max_time_optimal_grid_points)
 
 
 def default_start(scenario: Scenario, base: pin.SE3) -> str:
