@@ -13,7 +13,7 @@ WORKDIR /ws
 # ros-${ROS_DISTRO}-pinocchio (the compiled kernel ffsm_kernel builds against it, with apt's
 # pybind11-dev, eigen and boost.python), xacro to ros-${ROS_DISTRO}-xacro (ffsm_mount); dask
 # and threadpoolctl (one BLAS thread per PSO worker) have no rosdep key, so they come from apt
-# directly.
+# directly; rosbags, cma and toppra are on PyPI only (pip, pinned as in requirements.txt).
 COPY ffsm_ws/src/ffsm_msgs/package.xml src/ffsm_msgs/package.xml
 COPY ffsm_ws/src/ffsm_analysis/package.xml src/ffsm_analysis/package.xml
 COPY ffsm_ws/src/ffsm_kernel/package.xml src/ffsm_kernel/package.xml
@@ -24,8 +24,9 @@ RUN apt-get update \
     python3-pip \
  && rm -rf /var/lib/apt/lists/*
 # PyPI-only dependencies (no rosdep key, no Debian package), pinned as in requirements.txt:
-# rosbags (planner record_bag), cma (CMA-ES of optimize_trajectory).
-RUN python3 -m pip install --no-cache-dir --break-system-packages rosbags==0.11.9 cma==4.6.0
+# rosbags (planner record_bag), cma (CMA-ES of optimize_trajectory), toppra (time_optimal.py).
+RUN python3 -m pip install --no-cache-dir --break-system-packages rosbags==0.11.9 cma==4.6.0 \
+    toppra==0.6.10
 
 COPY ffsm_ws/src src
 RUN source "/opt/ros/${ROS_DISTRO}/setup.bash" \

@@ -81,6 +81,7 @@ class RequestBounds:
     max_polynomial_degree: int = 10       # payload c(lambda) polynomials
     max_trajectory_points: int = 1000     # task.ee_trajectory waypoints
     max_trajectory_evaluations: int = 5000   # optimize_trajectory: candidates (MLCC searches)
+    max_time_optimal_grid_points: int = 1000   # time_optimal_timing: TOPP-RA grid points
 
     def __post_init__(self) -> None:
         for f in fields(self):

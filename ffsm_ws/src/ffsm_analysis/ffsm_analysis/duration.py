@@ -43,9 +43,21 @@ def time_scaled(task: TrackingTask, duration: float) -> TrackingTask:
                                decel_time=task.decel_time * s)
 
 
+MIN_STEPS = 10     # control periods a timed motion needs (below: the discretization, not the arm)
+
+
 def on_control_grid(duration: float, dt: float) -> float:
-    """``duration`` rounded to a whole number of control periods (at least one)."""
-    return max(1, round(duration / dt)) * dt
+    """``duration`` rounded to a whole number of control periods, at least :data:`MIN_STEPS`.
+
+    A run of a few samples says nothing about the arm: the trapezoid's first Euler step has zero
+    rate, so a 2-sample run never moves and violates nothing (it would be "feasible" for any
+    payload).  Such durations are refused (``TaskError`` naming the duration).
+    """
+    steps = round(duration / dt)
+    if steps < MIN_STEPS:
+        raise TaskError(f'duration: {duration:g} s is {steps} control periods of {dt:g} s; at '
+                        f'least {MIN_STEPS} are needed to resolve the motion')
+    return steps * dt
 
 
 @dataclass(frozen=True)

@@ -97,3 +97,21 @@ def test_minimum_duration_is_feasible_and_one_period_less_is_not(variant):
     none = minimum_duration(variant.system, task, variant.limits, variant.payload, 0.58, 30.0,
                             400.0)
     assert none.duration is None and none.binding.kind == ConstraintKind.BASE_ATTITUDE
+
+
+def test_a_few_sample_timing_is_refused_not_reported_feasible(variant):
+    """A one-period trapezoid never moves (its only Euler step has zero rate: the end effector
+    ends 4.7 m from the goal), so it is "feasible" for any payload; durations under MIN_STEPS
+    control periods are refused."""
+    from ffsm_analysis.duration import MIN_STEPS
+    from ffsm_analysis.trajectory import TaskError
+
+    task = variant.task(variant.configuration('B'))
+    short = TrajectoryTracker(variant.system, time_scaled(task, task.dt), variant.limits)
+    run = short.simulate(variant.payload, 1.0, early_exit=False)
+    assert run.feasible and run.ee_error[-1, 0] > 4.0                  # the artefact
+    with pytest.raises(TaskError, match=f'at least {MIN_STEPS} are needed'):
+        minimum_duration(variant.system, task, variant.limits, variant.payload, 0.3, task.dt,
+                         120.0)
+    with pytest.raises(TaskError, match='duration: 0.2 s is 2 control periods'):
+        capacity_vs_duration(variant.system, task, variant.limits, variant.payload, [0.2])

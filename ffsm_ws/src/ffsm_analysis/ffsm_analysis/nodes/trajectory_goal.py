@@ -11,8 +11,7 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
-import numpy as np
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..bounds import RequestBounds, capacity_runs, search_runs
 from ..config import Scenario
@@ -36,17 +35,7 @@ DEFAULTS = {'budget': 600, 'seed': 1, 'harmonics': 2, 'knots': 21}
 
 def trajectory_to_msg(traj: EeTrajectory) -> MultiDOFJointTrajectory:
     """EeTrajectory -> ``TaskDefinition.ee_trajectory`` form (inertial poses and twists)."""
-    out = MultiDOFJointTrajectory(joint_names=[END_EFFECTOR])
-    out.header.frame_id = 'inertial'
-    vel = traj.velocities if traj.velocities is not None else np.zeros((traj.times.size, 6))
-    for i, t in enumerate(traj.times):
-        tw = cv.Twist()
-        tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in vel[i, :3])
-        tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in vel[i, 3:])
-        out.points.append(MultiDOFJointTrajectoryPoint(
-            transforms=[cv.se3_to_transform(traj.pose(i))], velocities=[tw],
-            time_from_start=cv.sec_to_duration(float(t))))
-    return out
+    return cv.trajectory_to_msg(traj, END_EFFECTOR)
 
 
 def round_trip(traj: EeTrajectory) -> EeTrajectory:
