@@ -21,7 +21,7 @@ from the other workers (measured: 20 % faster serial and in a 2-process pool on 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 import concurrent.futures as cf
 import contextlib
 import dataclasses
@@ -188,6 +188,15 @@ class Executor:
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
         raise NotImplementedError
 
+    def imap(self, fn: Callable[[Any], Any], items: Iterable[Any],
+             cancel: Cancel = None) -> Iterator[tuple[int, Any]]:
+        """``(index, fn(item))`` pairs as they finish (any order; each index once).
+
+        For items that each take a second or more (atlas chunks): the caller can store each
+        result as soon as it exists.  Default: the results of :meth:`map`, in order.
+        """
+        yield from enumerate(self.map(fn, items, cancel))
+
     def close(self, terminate: bool = False) -> None:
         """Release workers (idempotent); ``terminate`` kills running evaluations."""
 
@@ -209,6 +218,15 @@ class SerialExecutor(Executor):
                     raise EvaluationCanceled
                 out.append(fn(x))
         return out
+
+    def imap(self, fn: Callable[[Any], Any], items: Iterable[Any],
+             cancel: Cancel = None) -> Iterator[tuple[int, Any]]:
+        for i, x in enumerate(items):
+            if cancel is not None and cancel():
+                raise EvaluationCanceled
+            with one_blas_thread():
+                y = fn(x)
+            yield i, y
 
 
 class WorkersLost(RuntimeError):
@@ -270,23 +288,31 @@ class ProcessExecutor(Executor):
         self._pool = self._new_pool()
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any], cancel: Cancel = None) -> list:
+        items = list(items)
+        results = dict(self.imap(fn, items, cancel))
+        return [results[i] for i in range(len(items))]
+
+    def imap(self, fn: Callable[[Any], Any], items: Iterable[Any],
+             cancel: Cancel = None) -> Iterator[tuple[int, Any]]:
         if self._pool is None:
             raise RuntimeError('ProcessExecutor: already closed')
         items = list(items)
-        results: dict[int, Any] = {}
+        finished: set[int] = set()
         lost = 0
-        while len(results) < len(items):
+        while len(finished) < len(items):
             # One future per item: one evaluation costs 0.1-1 s, so load balance beats
             # batching, and cancel takes effect within one evaluation.
             futures = {self._pool.submit(fn, items[i]): i for i in range(len(items))
-                       if i not in results}
+                       if i not in finished}
             pending = set(futures)
             try:
                 while pending:
                     done, pending = cf.wait(pending, timeout=POLL_S,
                                             return_when=cf.FIRST_COMPLETED)
                     for f in done:
-                        results[futures[f]] = f.result()     # BrokenProcessPool: lost worker
+                        y = f.result()                       # BrokenProcessPool: lost worker
+                        finished.add(futures[f])
+                        yield futures[f], y
                     if pending and cancel is not None and cancel():
                         raise EvaluationCanceled
                     if pending:
@@ -300,7 +326,6 @@ class ProcessExecutor(Executor):
             finally:
                 for f in pending:
                     f.cancel()
-        return [results[i] for i in range(len(items))]
 
     def close(self, terminate: bool = False) -> None:
         pool, self._pool = self._pool, None
@@ -372,6 +397,33 @@ class DaskExecutor(Executor):
         finally:
             for fut in futures:
                 fut.release()
+
+    def imap(self, fn: Callable[[Any], Any], items: Iterable[Any],
+             cancel: Cancel = None) -> Iterator[tuple[int, Any]]:
+        """One task per item (items of >= ~1 s each); a lost worker's tasks are rerun by dask."""
+        if self._client is None:
+            raise RuntimeError('DaskExecutor: already closed')
+        from distributed import wait
+
+        futures = self._client.map(ChunkOneBlasThread(fn), [[x] for x in items], pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        pending = set(futures)
+        try:
+            while pending:
+                try:
+                    done, pending = wait(pending, timeout=POLL_S, return_when='FIRST_COMPLETED')
+                except TimeoutError:          # distributed's wait raises on its timeout
+                    done = set()
+                for f in done:
+                    y = f.result()[0]         # a task that failed raises here
+                    f.release()
+                    yield index[f.key], y
+                if pending and cancel is not None and cancel():
+                    self._client.cancel(list(pending))
+                    raise EvaluationCanceled
+        finally:
+            for f in pending:
+                f.release()
 
     def close(self, terminate: bool = False) -> None:
         if self._client is not None and self._owned:
