@@ -22,6 +22,11 @@ RUN apt-get update \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "${ROS_DISTRO}" \
  && apt-get install -y --no-install-recommends python3-dask python3-distributed python3-threadpoolctl \
  && rm -rf /var/lib/apt/lists/*
+# capacity atlas store (Parquet): pyarrow is not packaged for Ubuntu 24.04, so pip (the pin of
+# ffsm_ws/requirements.txt); tqdm comes from its rosdep key python3-tqdm above.
+RUN apt-get update && apt-get install -y --no-install-recommends python3-pip \
+ && pip3 install --no-cache-dir --break-system-packages pyarrow==26.0.1 \
+ && rm -rf /var/lib/apt/lists/*
 
 COPY ffsm_ws/src src
 RUN source "/opt/ros/${ROS_DISTRO}/setup.bash" \

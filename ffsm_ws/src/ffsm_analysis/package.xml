@@ -32,6 +32,9 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- ffsm_mount expands arm .xacro files (ros-jazzy-xacro; pip: xacro) -->
   <exec_depend>xacro</exec_depend>
+  <!-- capacity atlas: tqdm (ffsm_atlas progress bar); pyarrow (Parquet store) has no rosdep
+       key in rosdistro: pip (requirements.txt), see docker/Dockerfile. -->
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- rosbags (MCAP recording, planner record_bag) is on PyPI only: pip (requirements.txt). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
        pip or apt (python3-dask python3-distributed); see docker/Dockerfile.  threadpoolctl (one

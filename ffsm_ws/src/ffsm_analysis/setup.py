@@ -41,6 +41,7 @@ setup(
             'planner_node = ffsm_analysis.nodes.planner_node:main',
             'ffsm_demo = ffsm_analysis.demo:main',
             'ffsm_study = ffsm_analysis.study:main',
+            'ffsm_atlas = ffsm_analysis.atlas_cli:main',
             'ffsm_mount = ffsm_analysis.mounting:main',
         ],
     },

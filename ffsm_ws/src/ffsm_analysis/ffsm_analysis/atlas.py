@@ -251,7 +251,7 @@ def atlas_cells(spec: AtlasSpec, configurations: Sequence[Configuration]) -> lis
 
 
 def chunk_bounds(n_cells: int, chunk_size: int) -> list[tuple[int, int]]:
-    """``[start, stop)`` of each chunk: consecutive cells, ``chunk_size`` each (the last shorter)."""
+    """``[start, stop)`` of each chunk: ``chunk_size`` consecutive cells (the last: fewer)."""
     if chunk_size < 1:
         raise AtlasError(f'chunk_size: must be >= 1, got {chunk_size}')
     return [(a, min(a + chunk_size, n_cells)) for a in range(0, n_cells, chunk_size)]

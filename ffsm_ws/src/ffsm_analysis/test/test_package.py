@@ -37,7 +37,8 @@ def test_version_matches_module():
 def test_entry_points_declared():
     scripts = _setup_keyword('entry_points')['console_scripts']
     names = {s.split('=')[0].strip(): s.split('=')[1].strip() for s in scripts}
-    assert set(names) == {'analysis_node', 'planner_node', 'ffsm_demo', 'ffsm_study', 'ffsm_mount'}
+    assert set(names) == {'analysis_node', 'planner_node', 'ffsm_demo', 'ffsm_study', 'ffsm_mount',
+                          'ffsm_atlas'}
     for target in names.values():
         module, _, func = target.partition(':')
         assert module.startswith('ffsm_analysis.') and func == 'main'
