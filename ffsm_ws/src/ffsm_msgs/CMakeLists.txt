@@ -30,6 +30,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanMotion.srv"
   "srv/SolveInitialConfiguration.srv"
   "action/AnalyzeCapacity.action"
+  "action/ComputeAtlas.action"
   "action/OptimizeInitialConfiguration.action"
   DEPENDENCIES builtin_interfaces geometry_msgs trajectory_msgs
 )

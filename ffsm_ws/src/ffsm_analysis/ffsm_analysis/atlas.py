@@ -163,17 +163,28 @@ class AtlasSpec:
             raise AtlasError('ik_seeds, seed: must be integers >= 0')
         if not names and not self.ik_seeds:
             raise AtlasError('configurations: give named configurations or ik_seeds > 0')
-        if 'ee_trajectory' in self.task_overrides or 'ee_pose_des' in self.task_overrides:
+        ov = dict(self.task_overrides)
+        if ov.get('ee_trajectory') is not None or ov.get('ee_pose_des') is not None:
             raise AtlasError('task_overrides: the atlas sets the goal of every cell '
                              '(no ee_pose_des / ee_trajectory)')
+        ov.pop('ee_pose_des', None)
+        ov['ee_trajectory'] = None            # straight lines, also for a waypoint scenario
         return AtlasSpec(self.scenario, grid, ori, names, int(self.ik_seeds), int(self.seed),
-                         bool(self.breakdown), dict(self.task_overrides))
+                         bool(self.breakdown), ov)
 
     def fingerprint(self) -> str:
-        """Canonical text of everything but the configurations' q_ini (hashed per cell)."""
-        return _canonical({'version': STORE_VERSION, 'scenario': repr(scenario_key(self.scenario)),
-                           'task_overrides': repr(sorted(self.task_overrides.items())),
-                           'breakdown': self.breakdown})
+        """SHA-256 of everything the cells share (system source, task overrides, breakdown).
+
+        Floats enter as their shortest exact text (``jsonable``), so any change of a limit or
+        a payload value changes it.
+        """
+        try:
+            ov = _canonical({k: self.task_overrides[k] for k in sorted(self.task_overrides)})
+        except TypeError:                      # pragma: no cover - an object jsonable refuses
+            ov = repr(sorted(self.task_overrides.items()))
+        text = _canonical({'version': STORE_VERSION, 'breakdown': self.breakdown,
+                           'scenario': repr(scenario_key(self.scenario)), 'task_overrides': ov})
+        return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _canonical(obj: Any) -> str:
@@ -435,9 +446,26 @@ def read_atlas(path: str | os.PathLike) -> Any:
     return table.sort_by('cell')
 
 
+def same_cells(a: Any, b: Any) -> bool:
+    """Two cells tables are the same: same columns and types, every value equal (NaN = NaN).
+
+    Floats are compared exactly (``==``), so this is bit-for-bit apart from the sign of zero.
+    """
+    if not a.schema.equals(b.schema) or a.num_rows != b.num_rows:
+        return False
+
+    def eq(x: Any, y: Any) -> bool:
+        return x == y or (isinstance(x, float) and isinstance(y, float)
+                          and math.isnan(x) and math.isnan(y))
+
+    return all(eq(ra[k], rb[k]) for ra, rb in zip(a.to_pylist(), b.to_pylist(), strict=True)
+               for k in ra)
+
+
 # --- running an atlas ------------------------------------------------------------------------
-# progress(done_cells, total_cells, best_lambda_max, elapsed_s) after each chunk stored
-AtlasProgress = Callable[[int, int, float, float], Any]
+# progress(done_cells, total_cells, best_lambda_max, elapsed_s, computed_cells) after each chunk
+# stored (done includes resumed cells, computed only this run's)
+AtlasProgress = Callable[[int, int, float, float, int], Any]
 
 
 @dataclass
@@ -508,10 +536,12 @@ def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | N
         store.write_manifest({
             'version': STORE_VERSION, 'fingerprint': spec.fingerprint(), 'cells_digest': digest,
             'n_cells': len(cells), 'chunk_size': size, 'ik_failures': failures,
-            'scenario': str(scenario_key(spec.scenario)), 'grid': asdict(spec.grid),
+            'scenario': str(getattr(scenario_key(spec.scenario), 'scenario',
+                                    scenario_key(spec.scenario)))[:300],
+            'grid': asdict(spec.grid),
             'orientations': spec.orientations, 'breakdown': spec.breakdown,
             'configurations': [asdict(c) for c in confs],
-            'task_overrides': {k: repr(v) for k, v in spec.task_overrides.items()}})
+            'task_overrides': {k: jsonable(v) for k, v in spec.task_overrides.items()}})
     bounds = chunk_bounds(len(cells), size)
     names = [store.chunk_name(i, cells[a:b]) for i, (a, b) in enumerate(bounds)]
     have = store.finished()
@@ -528,7 +558,7 @@ def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | N
             if lams:
                 best = max(lams) if math.isnan(best) else max(best, *lams)
             if progress is not None:
-                progress(done, len(cells), best, time.perf_counter() - t0)
+                progress(done, len(cells), best, time.perf_counter() - t0, computed)
     except EvaluationCanceled:
         canceled = True
     summary: dict[str, Any] = {}

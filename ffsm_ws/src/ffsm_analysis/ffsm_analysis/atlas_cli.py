@@ -105,7 +105,8 @@ class TqdmProgress:
                         dynamic_ncols=True)
         self.last = 0
 
-    def __call__(self, done: int, total: int, best: float, _elapsed: float) -> None:
+    def __call__(self, done: int, total: int, best: float, _elapsed: float,
+                 _computed: int = 0) -> None:
         if self.last == 0 and done > 0 and self.bar.n == 0:
             self.bar.reset(total)
         self.bar.update(done - self.last)

@@ -75,6 +75,7 @@ class RequestBounds:
     max_search_evaluations: int = 1100    # worst case of one MLCC line search
     max_lambda_upper: float = 10.0        # search.lambda_upper / checked lambda (x nominal)
     max_durations: int = 20               # capacity_vs_duration: durations per request
+    max_atlas_cells: int = 100000         # compute_atlas: goals x orientations x configurations
     max_service_seconds: float = 600.0    # predicted cost of one MLCC/feasibility/plan request
     max_job_seconds: float = 14400.0      # predicted CPU cost of one optimization or sweep
     max_task_samples: int = 20000         # total_time / control_period + 1

@@ -27,6 +27,7 @@ from ffsm_analysis.atlas import (
     plan_atlas,
     read_atlas,
     run_atlas,
+    same_cells,
 )
 from ffsm_analysis.atlas_cli import main as atlas_main
 from ffsm_analysis.config import load_scenario
@@ -228,7 +229,7 @@ def test_a_canceled_atlas_resumes_without_recomputing_and_equals_the_full_run(
         run_atlas(small_spec(), out, chunk_size=3)
     again = run_atlas(small_spec(), out, resume=True)     # chunk size from the manifest
     assert again.chunk_size == 3 and again.cells_computed == 5 and again.cells_done == 8
-    assert read_atlas(out).equals(full)
+    assert same_cells(read_atlas(out), full)
 
 
 def test_resume_refuses_a_store_of_other_inputs(serial_atlas):
@@ -244,7 +245,7 @@ def test_a_half_written_chunk_is_invisible_and_recomputed(serial_atlas, tmp_path
     (out / 'cells' / '.tmp-1-chunk-000000-x.parquet').write_bytes(b'PAR1 torn')
     r = run_atlas(small_spec(), out, resume=True)
     assert r.cells_computed == 8
-    assert read_atlas(out).equals(full)
+    assert same_cells(read_atlas(out), full)
 
 
 def test_store_refuses_a_symlinked_cells_folder(tmp_path):
@@ -253,6 +254,17 @@ def test_store_refuses_a_symlinked_cells_folder(tmp_path):
     (tmp_path / 'out' / 'cells').symlink_to(tmp_path / 'elsewhere')
     with pytest.raises(AtlasError, match='symbolic link'):
         AtlasStore(tmp_path / 'out')
+
+
+def test_same_cells_is_exact_and_takes_nan_as_equal(serial_atlas):
+    import pyarrow as pa
+
+    _, table = serial_atlas
+    assert same_cells(table, table)
+    nan = pa.table({'x': [math.nan, 1.0]})
+    assert same_cells(nan, pa.table({'x': [math.nan, 1.0]}))
+    assert not same_cells(nan, pa.table({'x': [math.nan, float(np.nextafter(1.0, 2.0))]}))
+    assert not same_cells(nan, pa.table({'y': [math.nan, 1.0]}))
 
 
 def test_serial_imap_cancels_between_items():
@@ -274,7 +286,7 @@ def test_cli_writes_the_same_table_and_resumes_a_finished_store(serial_atlas, tm
     assert atlas_main(args) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert report['cells'] == 8 and report['cells_computed'] == 8
-    assert read_atlas(out).equals(full)
+    assert same_cells(read_atlas(out), full)
     assert atlas_main(args) == 1                                   # exists, no --resume
     assert 'holds an atlas already' in capsys.readouterr().err
     assert atlas_main(args + ['--resume']) == 0

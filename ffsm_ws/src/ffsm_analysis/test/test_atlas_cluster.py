@@ -20,7 +20,7 @@ import time
 import pytest
 
 import ffsm_analysis
-from ffsm_analysis.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas
+from ffsm_analysis.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
 from ffsm_analysis.parallel import DaskExecutor, ProcessExecutor
 
 SCEN = 'paper'
@@ -65,7 +65,7 @@ def test_process_pool_gives_the_serial_table(serial, tmp_path):
     with ProcessExecutor(2, scenario=SCEN) as ex:
         r = run_atlas(spec(), tmp_path / 'pool', ex, chunk_size=2)
     assert r.cells_computed == 12
-    assert read_atlas(tmp_path / 'pool').equals(serial)
+    assert same_cells(read_atlas(tmp_path / 'pool'), serial)
 
 
 def _dask_cli(name):
@@ -99,7 +99,7 @@ def test_dask_cluster_of_processes_survives_a_killed_worker(serial, tmp_path):
         victim = procs[1]
         killed = []
 
-        def progress(done, total, best, elapsed):
+        def progress(done, total, best, elapsed, computed):
             if not killed:
                 os.kill(victim.pid, signal.SIGKILL)       # mid-run: 11 cells to go
                 killed.append(done)
@@ -110,7 +110,7 @@ def test_dask_cluster_of_processes_survives_a_killed_worker(serial, tmp_path):
         assert killed and killed[0] < 12 and victim.wait(30) == -signal.SIGKILL
         _wait(lambda: len(client.scheduler_info()['workers']) == 1, 60, 'the worker loss')
         assert r.cells_done == r.cells_computed == 12 and not r.canceled
-        assert read_atlas(tmp_path / 'dask').equals(serial)
+        assert same_cells(read_atlas(tmp_path / 'dask'), serial)
     finally:
         if client is not None:
             client.close()
@@ -144,4 +144,4 @@ def test_a_cli_study_killed_with_sigkill_resumes_to_the_uninterrupted_table(seri
     assert done.returncode == 0, done.stderr[-2000:]
     computed = int(re.search(r'"cells_computed": (\d+)', done.stdout).group(1))
     assert computed == 12 - before                        # nothing finished is recomputed
-    assert read_atlas(out).equals(serial)
+    assert same_cells(read_atlas(out), serial)

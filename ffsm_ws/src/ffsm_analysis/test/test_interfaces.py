@@ -25,7 +25,7 @@ SERVICES = [
     'CheckPayloadFeasibility', 'DescribeRobot', 'EvaluateMlcc', 'OptimizeInitialConfiguration',
     'PlanMotion', 'SolveInitialConfiguration',
 ]
-ACTIONS = ['AnalyzeCapacity', 'OptimizeInitialConfiguration']
+ACTIONS = ['AnalyzeCapacity', 'ComputeAtlas', 'OptimizeInitialConfiguration']
 
 
 def _all_types():

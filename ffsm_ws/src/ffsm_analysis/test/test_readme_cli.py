@@ -68,6 +68,7 @@ def test_readme_commands_found():
     assert sum('/describe_robot' in c for c in cmds) == 2
     assert sum('ee_displacement' in c for c in cmds) == 1
     assert sum('/capacity_vs_duration' in c for c in cmds) == 1
+    assert sum('/compute_atlas' in c for c in cmds) == 1
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
@@ -129,6 +130,9 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
             assert 'points: []' in result and len(result.splitlines()) < 300, result[:3000]
         if 'analyze_capacity' in cmd:
             assert (cwd / 'ffsm_output' / 'sweep1' / 'sweep.json').is_file()
+        if 'compute_atlas' in cmd:                        # 8 cells stored, summary last
+            assert (cwd / 'ffsm_output' / 'atlas1' / 'summary.json').is_file()
+            assert 'cells_done: 8' in out and 'store_path:' in out, out[-2000:]
     elif '/ffsm/optimize_initial_configuration' in cmd:
         assert 'q_ini=' in out, out[-2000:]
 

@@ -24,6 +24,7 @@
           <actions execute="ALLOW">
             <action>optimize_initial_configuration</action>
             <action>analyze_capacity</action>
+            <action>compute_atlas</action>
           </actions>
           <topics publish="ALLOW">
             <topic>mlcc_result</topic>
@@ -73,6 +74,7 @@
           <actions call="ALLOW">
             <action>/ffsm/optimize_initial_configuration</action>
             <action>/ffsm/analyze_capacity</action>
+            <action>/ffsm/compute_atlas</action>
           </actions>
           <topics subscribe="ALLOW">
             <topic>/ffsm/mlcc_result</topic>

@@ -31,6 +31,7 @@ are still served.
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 import threading
 import time
@@ -45,7 +46,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from ffsm_msgs.action import AnalyzeCapacity
+from ffsm_msgs.action import AnalyzeCapacity, ComputeAtlas
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import (
     DurationCapacity,
@@ -63,6 +64,7 @@ from ffsm_msgs.srv import (
 )
 
 from .. import kernel
+from ..atlas import AtlasSpec, run_atlas
 from ..bounds import RequestBounds, capacity_runs, search_runs
 from ..capacity import DEFAULT_NEAR_SINGULAR, evaluate_capacity
 from ..config import ScenarioSource
@@ -212,6 +214,11 @@ class AnalysisNode(Node):
         self.sweep_server = ActionServer(
             self, AnalyzeCapacity, 'analyze_capacity', self._sweep_execute,
             goal_callback=self._sweep_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=self.opt_group, result_timeout=int(max(1.0, keep)))
+        self.atlas_server = ActionServer(                       # capacity atlas (issue #24)
+            self, ComputeAtlas, 'compute_atlas', self._atlas_execute,
+            goal_callback=lambda g: self._screen_goal(g, 'compute_atlas', self._check_atlas),
+            cancel_callback=lambda _: CancelResponse.ACCEPT,
             callback_group=self.opt_group, result_timeout=int(max(1.0, keep)))
         self.get_logger().info(
             f"scenario '{self.scenario_name}' ({self.compute_scenario.model_file}), "
@@ -625,6 +632,107 @@ class AnalysisNode(Node):
         finally:
             self._opt_lock.release()
         return result
+
+    # --- capacity atlas (issue #24): goals x orientations x configurations ----------------------
+    def _check_atlas(self, goal: Any) -> tuple[AtlasSpec, int]:
+        """Parse and price an atlas goal (raises naming the field); nothing is computed."""
+        sc = self.compute_scenario
+        for name in ('ee_pose_des', 'ee_displacement'):
+            if len(getattr(goal.task, name)):
+                raise cv.RequestError(f"task.{name}: the atlas sets each cell's goal; leave it "
+                                      'empty')
+        if len(goal.task.ee_trajectory.points):
+            raise cv.RequestError("task.ee_trajectory: the atlas sets each cell's goal (straight "
+                                  'lines); leave it empty')
+        overrides = cv.job_overrides(goal, sc, self.bounds)
+        overrides.pop('ee_pose_des', None)
+        overrides['ee_trajectory'] = None
+        grid = cv.atlas_grid_from_goal(goal, 2.0 * cv.arm_reach(sc))
+        ori = cv.atlas_orientations(goal.orientations, self.bounds.max_atlas_cells)
+        names = [str(n) for n in goal.configurations]
+        self.bounds.count(len(names) + int(goal.ik_seeds), 'configurations + ik_seeds',
+                          'max_configurations')
+        unknown = [n for n in names if n not in sc.named_configurations]
+        if unknown:
+            raise cv.RequestError(f'configurations: unknown {unknown[0]!r}; known: '
+                                  f'{sorted(sc.named_configurations)}')
+        n = (len(names) + int(goal.ik_seeds)) * len(ori) * grid.size
+        if n == 0:
+            raise cv.RequestError('configurations: give named configurations or ik_seeds > 0')
+        self.bounds.count(n, 'cells (goals x orientations x configurations)', 'max_atlas_cells')
+        if not str(goal.output_name):
+            raise cv.RequestError('output_name: required (the store folder, also to resume)')
+        output_target(self.output_root, str(goal.output_name), 'output_name', create=False)
+        st = overrides['search']
+        runs = (capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 6)
+                if goal.breakdown else search_runs(st.initial_step, st.max_refinements,
+                                                   st.lambda_upper))
+        self._job_effort(overrides, runs, n, 'compute_atlas')
+        spec = AtlasSpec(self.source, grid, ori, tuple(names), int(goal.ik_seeds),
+                         int(goal.seed), bool(goal.breakdown), overrides)
+        return spec, n
+
+    def _atlas_execute(self, goal_handle: Any) -> ComputeAtlas.Result:
+        """Compute or resume an atlas into ``output_root/output_name`` (Parquet chunks)."""
+        result = self._warn(ComputeAtlas.Result())
+        if not self._opt_lock.acquire(blocking=False):
+            result.error_code = ComputeAtlas.Result.BUSY
+            result.error_msg = 'another analysis job (atlas, sweep or optimization) is running'
+            goal_handle.abort()
+            return result
+        t0 = time.perf_counter()
+        try:
+            goal = goal_handle.request
+            spec, _ = self._check_atlas(goal)
+            target = output_target(self.output_root, str(goal.output_name), 'output_name')
+            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
+                                lambda: self._canceled(goal_handle))
+
+            def progress(done: int, total: int, best: float, _elapsed: float,
+                         computed: int) -> None:
+                t = time.perf_counter() - t0
+                rate = computed / t if t > 0 else 0.0
+                goal_handle.publish_feedback(ComputeAtlas.Feedback(
+                    cells_done=done, cells_total=total,
+                    best_lambda_max=float(best) if np.isfinite(best) else 0.0,
+                    cells_per_second=rate, elapsed=cv.sec_to_duration(t),
+                    eta=cv.sec_to_duration((total - done) / rate if rate > 0 else 0.0)))
+
+            executor = make_executor(self.bounds.max_workers, self.dask_address,
+                                     scenario=self.source)
+            try:
+                r = run_atlas(spec, target.path, executor, resume=bool(goal.resume),
+                              progress=progress, cancel=canceled)
+            finally:
+                executor.close(terminate=canceled())
+            s = r.summary
+            result.store_path = str(r.path)
+            result.cells_total, result.cells_done = r.n_cells, r.cells_done
+            result.cells_computed, result.chunk_size = r.cells_computed, r.chunk_size
+            result.ik_failures = r.ik_failures
+            result.competent = int(s.get('competent', 0))
+            result.goals_reachable = int(s.get('goals_reachable', 0))
+            result.best_lambda_max = float(r.best_lambda) if np.isfinite(r.best_lambda) else 0.0
+            result.median_lambda_max = float(s.get('median_lambda_max', 0.0))
+            result.summary_json = json.dumps(s) if s else ''
+            if r.canceled:
+                result.error_code = ComputeAtlas.Result.CANCELED
+                result.error_msg = (f'{canceled.message()}; {r.cells_done} of {r.n_cells} cells '
+                                    'stored (resume: true finishes it)')
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                else:                                   # the deadline or a shutdown
+                    goal_handle.abort()
+            else:
+                goal_handle.succeed()
+        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+            result.error_code = self._report(exc, 'compute_atlas')
+            result.error_msg = error_message(exc)
+            goal_handle.abort()
+        finally:
+            self._opt_lock.release()
+        return result
+    # --- end of capacity atlas ---------------------------------------------------------------
 
     def _warn(self, msg: Any) -> Any:
         """Copy the model's warnings (``Scenario.warnings``) into a result message."""

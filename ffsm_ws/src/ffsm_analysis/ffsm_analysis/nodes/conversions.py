@@ -891,3 +891,51 @@ def motion_from_msg(motion: MotionPlan, joint_names: list[str], max_points: int
     if k > 1 and np.any(np.diff(times) <= 0.0):
         raise RequestError('motion.joint_trajectory: time_from_start must increase')
     return {'times': times, 'q': q, 'qdot': qd, 'base': base, 'base_twist': twist}
+
+
+# --- capacity atlas (issue #24) --------------------------------------------------------------
+def atlas_grid_from_goal(goal: Any, max_offset: float) -> Any:
+    """GoalGrid of a ComputeAtlas goal; offsets and radii within ``max_offset`` m (2x reach)."""
+    from ..atlas import AtlasError, GoalGrid
+
+    kind = str(goal.grid_kind) or 'box'
+    if kind == 'box':
+        vals = {}
+        for name in ('box_lower', 'box_upper', 'box_points'):
+            v = list(getattr(goal, name))
+            if len(v) != 3:
+                raise RequestError(f'{name}: expected 3 values (x, y, z), got {len(v)}')
+            vals[name] = v
+        for name in ('box_lower', 'box_upper'):
+            if not all(math.isfinite(x) and abs(x) <= max_offset for x in vals[name]):
+                raise RequestError(f'{name}: offsets must be finite and within {max_offset:.3g} '
+                                   "m (2 x the arm's reach)")
+        grid = GoalGrid('box', tuple(vals['box_lower']), tuple(vals['box_upper']),
+                        tuple(int(p) for p in vals['box_points']))
+    elif kind == 'shell':
+        radii = list(goal.shell_radii)
+        if not all(math.isfinite(r) and 0.0 <= r <= max_offset for r in radii):
+            raise RequestError(f'shell_radii: must be finite, in [0, {max_offset:.3g}] m (2 x '
+                               "the arm's reach)")
+        grid = GoalGrid('shell', radii=tuple(radii), directions=int(goal.shell_directions))
+    else:
+        raise RequestError(f"grid_kind: 'box' or 'shell', got {kind!r}")
+    try:
+        return grid.validated()
+    except AtlasError as exc:
+        raise RequestError(str(exc).replace('grid.lower', 'box_lower').replace(
+            'grid.points', 'box_points').replace('grid.radii', 'shell_radii').replace(
+            'grid.directions', 'shell_directions')) from exc
+
+
+def atlas_orientations(values: Any, max_count: int) -> tuple:
+    """Goal rotations (phi_1, phi_2, phi_3) [rad] from the flattened ``orientations`` field."""
+    v = [float(x) for x in values]
+    if len(v) % 3:
+        raise RequestError(f'orientations: 3 numbers per rotation, got {len(v)} numbers')
+    if len(v) // 3 > max_count:
+        raise RequestError(f'orientations: {len(v) // 3} rotations exceed the bound {max_count} '
+                           '(node parameter max_atlas_cells)')
+    if not all(math.isfinite(x) and abs(x) <= 2.0 * math.pi for x in v):
+        raise RequestError('orientations: angles must be finite, within [-2 pi, 2 pi] rad')
+    return tuple(tuple(v[i:i + 3]) for i in range(0, len(v), 3)) or ((0.0, 0.0, 0.0),)
