@@ -134,16 +134,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f'scaling 1 -> 2 workers: {walls[1] / walls[2]:.2f}x '
               f'(2 cores shared with the client and scheduler)')
         eff = walls[1] / walls[2] / 2.0
-        print('\nprojection (cells/s = min(P x c x e, r x k); c per core from the serial run, '
-              f'e = {eff:.2f} measured 1->2 efficiency, r = this scheduler\'s task rate, '
-              f'k = {k} cells per ~2 s task):')
-        print(f'{"cores":>6} {"cells/s":>10} {"bound by":>10} {"2.6e6 cells":>12}')
+        task_s = k * cell_s
+        over = 1.0 / (1.0 + 1.0 / (rate * task_s))        # dask's cost per task, amortized
+        print(f'\nprojection: c = {1.0 / cell_s:.2f} cells/s per core (serial, this machine), '
+              f'tasks of k = {k} cells ({task_s:.1f} s), scheduler r = {rate:.0f} tasks/s '
+              f'(measured, empty tasks).\n  ideal: P c x {over:.4f} (dask cost per task '
+              f'amortized over a task); measured: P c x e, e = {eff:.2f} (the 1 -> 2 worker '
+              'efficiency here, on 2 shared cores: a lower bound); both capped at r k cells/s '
+              '(the scheduler); a bigger P needs tasks of >= P / r s')
+        print(f'{"cores":>6} {"ideal cells/s":>14} {"measured e":>11} {"bound":>10} '
+              f'{"2.6e6 cells":>12} {"task >= s":>10}')
         for p in (1, 2, 64, 1000):
-            compute = p / cell_s * (1.0 if p == 1 else eff)
-            sched = rate * k
-            cps = min(compute, sched)
-            print(f'{p:>6} {cps:>10.1f} {"cores" if compute <= sched else "scheduler":>10} '
-                  f'{2.6e6 / cps / 3600.0:>10.2f} h')
+            cap = rate * k
+            ideal = min(p / cell_s * over, cap)
+            meas = min(p / cell_s * (1.0 if p == 1 else eff), cap)
+            bound = 'cores' if p / cell_s * over <= cap else 'scheduler'
+            print(f'{p:>6} {ideal:>14.1f} {meas:>11.1f} {bound:>10} '
+                  f'{2.6e6 / ideal / 3600.0:>10.2f} h {p / rate:>10.2f}')
         return 0 if ok else 1
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -137,7 +137,7 @@ class AtlasSpec:
     [rad], R = Rz Ry Rx about inertial axes, applied as ``R_d R_0``; ``configurations``: named
     initial configurations; ``ik_seeds`` random seeds (``numpy.random.default_rng(seed)``,
     uniform in the joint limits) solved by the IK to x_e_ini (failures dropped);
-    ``breakdown``: per-family limits and the capacity binding family (about 2x the cost).
+    ``breakdown``: per-family limits and the capacity binding family (about 10x the cost).
     """
 
     scenario: Any
@@ -272,11 +272,12 @@ def chunk_size_for(cell_seconds: float, target_seconds: float = TARGET_CHUNK_S,
                    n_cells: int | None = None, workers: int = 1) -> int:
     """Cells per engine task so that one task takes about ``target_seconds``.
 
-    Never so many that the ``workers`` would idle: at most ``ceil(n_cells / workers)``.
+    Never so many that the ``workers`` would idle: at most ``ceil(n_cells / (2 workers))``
+    (two chunks per worker or more, so a last short chunk does not leave one waiting long).
     """
     size = max(1, math.ceil(target_seconds / max(cell_seconds, 1e-6)))
     if n_cells is not None:
-        size = min(size, max(1, math.ceil(n_cells / max(workers, 1))))
+        size = min(size, max(1, math.ceil(n_cells / (2 * max(workers, 1)))))
     return int(size)
 
 
@@ -355,12 +356,15 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
 
 def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration],
                          cells: Sequence[Cell]) -> float:
-    """Wall time of the first cell evaluated here (the system built beforehand)."""
+    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up)."""
     job = ChunkJob(spec, tuple(configurations))
     Problem.from_overrides(spec.scenario, spec.task_overrides).scenario()
-    t0 = time.perf_counter()
-    job(cells[:1])
-    return time.perf_counter() - t0
+    best = math.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        job(cells[:1])
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 # --- the store -------------------------------------------------------------------------------
@@ -502,11 +506,12 @@ def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
 def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | None = None,
               *, resume: bool = False, chunk_size: int | None = None,
               progress: AtlasProgress | None = None, cancel: Callable[[], bool] | None = None,
-              plan: tuple | None = None) -> AtlasResult:
+              plan: tuple | None = None, task_seconds: float = TARGET_CHUNK_S) -> AtlasResult:
     """Compute (or finish) the atlas of ``spec`` into the store folder ``output``.
 
     A fresh folder gets a manifest with the spec fingerprint, the cells' hashes and the chunk
-    size (``chunk_size``, default :func:`chunk_size_for` a measured cell); an existing one is
+    size (``chunk_size``, default :func:`chunk_size_for` a measured cell and ``task_seconds``
+    per task); an existing one is
     refused unless ``resume``, and resumed only when its manifest matches the spec.  Chunks not
     yet stored go to ``executor`` (default serial), one task each, and are stored as they
     finish.  ``cancel()`` stops within one chunk (finished chunks stay stored).
@@ -528,7 +533,7 @@ def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | N
     else:
         if chunk_size is None:
             cell_s = measure_cell_seconds(spec, confs, cells)
-            size = chunk_size_for(cell_s, n_cells=len(cells),
+            size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
                                   workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
         else:
             size = int(chunk_size)
@@ -652,9 +657,14 @@ def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Path, orientation: int = 
     zs = np.linspace(grid.lower[2], grid.upper[2], nz)
     fig, ax = plt.subplots(figsize=(5.0, 4.0))
     ext = [grid.lower[0], grid.upper[0], grid.lower[1], grid.upper[1]]
-    im = ax.imshow(lam[:, :, k].T, origin='lower', extent=ext, aspect='auto', cmap='viridis',
-                   vmin=0.0)
-    fig.colorbar(im, ax=ax, label='lambda_max (max over configurations)')
+    sl = lam[:, :, k]
+    # A goal at (or next to) the start pose carries up to lambda_upper: colours up to the
+    # 95th percentile, so that one such cell does not flatten the rest of the map.
+    top = float(np.percentile(sl, 95)) if sl.size > 4 else float(sl.max())
+    im = ax.imshow(sl.T, origin='lower', extent=ext, aspect='auto', cmap='viridis', vmin=0.0,
+                   vmax=top if top > 0 else None)
+    fig.colorbar(im, ax=ax, label='lambda_max (max over configurations)',
+                 extend='max' if sl.max() > top else 'neither')
     ax.set_xlabel('goal dx from start [m]')
     ax.set_ylabel('goal dy from start [m]')
     ax.set_title(f'capacity atlas, dz = {zs[k]:+.2f} m, orientation {orientation}')

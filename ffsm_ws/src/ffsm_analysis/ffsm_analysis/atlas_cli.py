@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help='control period override [s]')
     ap.add_argument('--chunk-size', type=_int_arg(1), default=None,
                     help='cells per task (default: sized from a measured cell, ~2 s per task)')
+    ap.add_argument('--task-seconds', type=_float_arg(0.0, 3600.0, open_lo=True), default=2.0,
+                    help='target seconds per task when sizing chunks (large clusters: more, '
+                         'so that the scheduler keeps up; default %(default)s)')
     ap.add_argument('--workers', type=_int_arg(0), default=1, help='0: all cores, 1: serial')
     ap.add_argument('--scheduler', default='', help='dask scheduler address (tcp://host:8786)')
     ap.add_argument('--quiet', action='store_true', help='no progress bar')
@@ -135,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f'{type(ex).__name__} with {ex.workers} worker(s): {n} cells '
                   f'({len(plan[1])} configurations, {plan[3]} IK failures)', file=sys.stderr)
             r = run_atlas(plan[0], a.output, ex, resume=a.resume, chunk_size=a.chunk_size,
-                          progress=bar, plan=plan)
+                          progress=bar, plan=plan, task_seconds=a.task_seconds)
     except AtlasError as exc:
         print(f'ffsm_atlas: {exc}', file=sys.stderr)
         return 1

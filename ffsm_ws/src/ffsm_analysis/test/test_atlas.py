@@ -127,7 +127,7 @@ def test_chunking_is_deterministic_and_sized_from_the_measured_cell():
         chunk_bounds(6, 0)
     assert chunk_size_for(0.03) == math.ceil(2.0 / 0.03) == 67   # ~2 s of 30 ms cells
     assert chunk_size_for(5.0) == 1                               # a cell is a task already
-    assert chunk_size_for(0.03, n_cells=100, workers=4) == 25     # never idle workers
+    assert chunk_size_for(0.03, n_cells=100, workers=4) == 13     # >= 2 chunks per worker
 
 
 def test_ik_seed_configurations_solve_to_the_start_pose():
