@@ -285,15 +285,21 @@ def chunk_size_for(cell_seconds: float, target_seconds: float = TARGET_CHUNK_S,
 FAMILY_PREFIX = 'limit_'
 
 
+_FAMILIES: dict[str, list[str]] = {}        # per process: spec fingerprint -> columns
+
+
 def _family_columns(spec: AtlasSpec) -> list[str]:
     """Per-family limit columns of this spec (empty without ``breakdown``)."""
     if not spec.breakdown:
         return []
-    problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
-    sc = problem.scenario()
-    q = np.clip(np.zeros(sc.system.n), sc.system.q_min, sc.system.q_max)
-    names = [f.name for f in problem.tracker(q).families] + ['singularity']
-    return [FAMILY_PREFIX + n for n in names]
+    key = spec.fingerprint()
+    if key not in _FAMILIES:
+        problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+        sc = problem.scenario()
+        q = np.clip(np.zeros(sc.system.n), sc.system.q_min, sc.system.q_max)
+        names = [f.name for f in problem.tracker(q).families] + ['singularity']
+        _FAMILIES[key] = [FAMILY_PREFIX + n for n in names]
+    return _FAMILIES[key]
 
 
 @dataclass
@@ -417,6 +423,24 @@ class AtlasStore:
         h = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()[:16]
         return f'chunk-{index:06d}-{h}.parquet'
 
+    def remove_stale(self) -> int:
+        """Delete temporary files left by a writer that was killed (its process is gone)."""
+        removed = 0
+        for name in os.listdir(self.cells_path):
+            if not name.startswith('.tmp-'):
+                continue
+            try:
+                pid = int(name.split('-')[1])
+                os.kill(pid, 0)
+                continue                         # its writer still runs
+            except (ValueError, IndexError, ProcessLookupError):
+                pass
+            except PermissionError:              # pragma: no cover - another user's process
+                continue
+            (self.cells_path / name).unlink(missing_ok=True)
+            removed += 1
+        return removed
+
     def finished(self) -> set[str]:
         """Names of the chunk files present."""
         return {n for n in os.listdir(self.cells_path)
@@ -530,6 +554,7 @@ def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | N
             raise AtlasError(f'output: the atlas in {store.path} has other inputs (a different '
                              'spec); choose another output')
         size = int(manifest['chunk_size'])
+        store.remove_stale()
     else:
         if chunk_size is None:
             cell_s = measure_cell_seconds(spec, confs, cells)

@@ -242,9 +242,12 @@ def test_a_half_written_chunk_is_invisible_and_recomputed(serial_atlas, tmp_path
     _, full = serial_atlas
     out = tmp_path / 'torn'
     run_atlas(small_spec(), out, chunk_size=3, cancel=lambda: True)   # manifest only
-    (out / 'cells' / '.tmp-1-chunk-000000-x.parquet').write_bytes(b'PAR1 torn')
+    # A writer killed mid-file leaves its temporary name (pid 2**22 + 1 > pid_max: gone).
+    torn = out / 'cells' / f'.tmp-{2**22 + 1}-chunk-000000-x.parquet'
+    torn.write_bytes(b'PAR1 torn')
+    assert pq.read_table(out / 'cells').num_rows == 0      # readers skip hidden files
     r = run_atlas(small_spec(), out, resume=True)
-    assert r.cells_computed == 8
+    assert r.cells_computed == 8 and not torn.exists()
     assert same_cells(read_atlas(out), full)
 
 

@@ -21,7 +21,7 @@ from ros_graph import Rejected, call, ros_graph, run_action
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.mlcc import evaluate_mlcc
 from ffsm_analysis.tracking import TrajectoryTracker
-from ffsm_msgs.action import AnalyzeCapacity
+from ffsm_msgs.action import AnalyzeCapacity, ComputeAtlas
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import PayloadSpec
 from ffsm_msgs.srv import (
@@ -40,7 +40,7 @@ ANSWER_S = 60.0           # per fuzzed request, on a loaded machine (they take <
 CODES = {0, 1, 2, 3, 4, 99}
 TIGHT = dict(max_particles=3, max_generations=2, max_configurations=2,
              max_lambda_grid_points=4, max_ik_iterations=50, max_task_samples=120,
-             max_search_evaluations=100, max_workers=1)
+             max_search_evaluations=100, max_workers=1, max_atlas_cells=4)
 
 FLOATS = [0.0, -1.0, 1.0, 1e-300, 1e300, -1e300, math.nan, math.inf, -math.inf, 0.5, 4.0]
 UINTS = {'uint8': [0, 1, 2, 3, 7, 255], 'uint16': [0, 1, 65535],
@@ -133,6 +133,9 @@ def _base(kind):
         req.task.control_period = Duration(sec=1)
     if hasattr(req, 'durations'):
         req.durations = [40.0, 80.0]
+    if hasattr(req, 'box_points'):                   # ComputeAtlas: a valid 2-cell atlas
+        req.box_lower, req.box_upper, req.box_points = [0.0] * 3, [0.5, 0.0, 0.0], [2, 1, 1]
+        req.configurations, req.output_name = ['A'], 'fuzz_atlas'
     return req
 
 
@@ -170,7 +173,8 @@ def test_fuzz_service(ros, srv, name, code):
 
 
 ACTIONS = [(OptimizeAction, 'optimize_initial_configuration', lambda r: r.result.error_code),
-           (AnalyzeCapacity, 'analyze_capacity', lambda r: r.error_code)]
+           (AnalyzeCapacity, 'analyze_capacity', lambda r: r.error_code),
+           (ComputeAtlas, 'compute_atlas', lambda r: r.error_code)]
 
 
 @pytest.mark.parametrize('action,name,code', ACTIONS, ids=[a[1] for a in ACTIONS])
