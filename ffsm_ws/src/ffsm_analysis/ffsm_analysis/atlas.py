@@ -24,6 +24,7 @@ Read back in one line: ``pyarrow.parquet.read_table('OUT/cells').to_pandas()`` (
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
+import contextlib
 from dataclasses import asdict, dataclass, field
 import hashlib
 import io
@@ -36,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from .outputs import OutputTarget, _open_dir, _walk
 from .parallel import EvaluationCanceled, Executor, SerialExecutor, cached_scenario, scenario_key
 from .poses import displaced, pose_from_vector
 from .problem import Problem
@@ -379,24 +381,47 @@ class AtlasStore:
 
     Every file is written under a temporary name, synced, then renamed (a reader or a resumed
     study never sees a partial chunk); nothing follows a symbolic link inside the folder.
+    ``output``: a folder, or an :class:`~ffsm_analysis.outputs.OutputTarget` (the node's
+    ``output_root`` / ``output_name``), whose every segment is then opened from the root
+    without following a link at each write (a folder swapped for a link mid-run is refused).
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
+    def __init__(self, output: Any) -> None:
+        self.target = output if isinstance(output, OutputTarget) else None
+        self.path = Path(self.target.path if self.target is not None else output)
         self.cells_path = self.path / CELLS
-        if self.cells_path.is_symlink():
-            raise AtlasError(f'output: {self.cells_path} is a symbolic link; refused')
-        self.cells_path.mkdir(exist_ok=True)
+        if self.target is None:
+            self.path.mkdir(parents=True, exist_ok=True)
+            if self.cells_path.is_symlink():
+                raise AtlasError(f'output: {self.cells_path} is a symbolic link; refused')
+        os.close(self._open(self.cells_path))
+
+    def _open(self, folder: Path) -> int:
+        """A file descriptor of ``folder`` (the store or its cells/), created if missing."""
+        if self.target is None:
+            if folder == self.cells_path:
+                with contextlib.suppress(FileExistsError):
+                    os.mkdir(folder)
+            return os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        parts = self.target.parts + ((CELLS,) if folder == self.cells_path else ())
+        with _open_dir(self.target.root) as root_fd, _walk(root_fd, parts, self.target.field,
+                                                          create=True) as fd:
+            return os.dup(fd)
 
     def _write_atomic(self, folder: Path, name: str, data: bytes) -> Path:
-        fd_dir = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        try:
+            fd_dir = self._open(folder)
+        except OSError as exc:
+            raise AtlasError(f'output: {folder} is not a folder or is a symbolic link '
+                             f'({exc.strerror or exc}); refused') from exc
         tmp = f'.tmp-{os.getpid()}-{name}'
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644,
                          dir_fd=fd_dir)
             try:
-                os.write(fd, data)
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view):]
                 os.fsync(fd)
             finally:
                 os.close(fd)
@@ -527,11 +552,11 @@ def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
     return spec, confs, atlas_cells(spec, confs), failures
 
 
-def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | None = None,
+def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
               *, resume: bool = False, chunk_size: int | None = None,
               progress: AtlasProgress | None = None, cancel: Callable[[], bool] | None = None,
               plan: tuple | None = None, task_seconds: float = TARGET_CHUNK_S) -> AtlasResult:
-    """Compute (or finish) the atlas of ``spec`` into the store folder ``output``.
+    """Compute (or finish) the atlas of ``spec`` into the store ``output`` (see AtlasStore).
 
     A fresh folder gets a manifest with the spec fingerprint, the cells' hashes and the chunk
     size (``chunk_size``, default :func:`chunk_size_for` a measured cell and ``task_seconds``
@@ -594,7 +619,7 @@ def run_atlas(spec: AtlasSpec, output: str | os.PathLike, executor: Executor | N
     summary: dict[str, Any] = {}
     if done == len(cells):
         table = store.read()
-        summary = write_summaries(store.path, table, spec)
+        summary = write_summaries(store, table, spec)
         best = summary['best_lambda_max']
     return AtlasResult(store.path, len(cells), done, computed, len(bounds), size, canceled,
                        time.perf_counter() - t0, failures, best, summary)
@@ -624,12 +649,15 @@ def goal_summary(table: Any) -> Any:
     return pa.Table.from_pylist([best[k] for k in sorted(best)])
 
 
-def write_summaries(path: Path, table: Any, spec: AtlasSpec) -> dict[str, Any]:
-    """``goals.parquet`` (max over configurations per goal), ``summary.json`` and a heatmap."""
+def write_summaries(store: Any, table: Any, spec: AtlasSpec) -> dict[str, Any]:
+    """``goals.parquet`` (max over configurations per goal), ``summary.json`` and a heatmap.
+
+    ``store``: an :class:`AtlasStore` (or its folder).
+    """
     import pyarrow.parquet as pq
 
     goals = goal_summary(table)
-    store = AtlasStore(path)
+    store = store if isinstance(store, AtlasStore) else AtlasStore(store)
     buf = io.BytesIO()
     pq.write_table(goals, buf)
     store._write_atomic(store.path, 'goals.parquet', buf.getvalue())
@@ -651,7 +679,9 @@ def write_summaries(path: Path, table: Any, spec: AtlasSpec) -> dict[str, Any]:
         'binding_families': families}
     files = []
     try:
-        files = [str(plot_atlas_slice(goals, spec.grid, path / 'atlas_slice.png'))]
+        png = io.BytesIO()
+        plot_atlas_slice(goals, spec.grid, png)
+        files = [str(store._write_atomic(store.path, 'atlas_slice.png', png.getvalue()))]
     except (ImportError, ValueError):      # no matplotlib, or a grid without a planar slice
         pass
     summary['figures'] = files
@@ -660,10 +690,11 @@ def write_summaries(path: Path, table: Any, spec: AtlasSpec) -> dict[str, Any]:
     return summary
 
 
-def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Path, orientation: int = 0) -> Path:
+def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Any, orientation: int = 0) -> Any:
     """Heatmap of max-over-configurations lambda_max over (dx, dy), at the middle dz plane.
 
-    Box grids only (a shell has no plane to slice).
+    ``path``: a file name or a binary file object (PNG).  Box grids only (a shell has no plane
+    to slice).
     """
     if grid.kind != 'box':
         raise ValueError('plot_atlas_slice: box grids only')
@@ -694,7 +725,7 @@ def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Path, orientation: int = 
     ax.set_ylabel('goal dy from start [m]')
     ax.set_title(f'capacity atlas, dz = {zs[k]:+.2f} m, orientation {orientation}')
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, format='png')
     plt.close(fig)
     return path
 

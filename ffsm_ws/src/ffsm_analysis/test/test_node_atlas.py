@@ -112,3 +112,13 @@ def test_an_atlas_goal_with_a_goal_pose_is_rejected(ros):
     goal.task.ee_displacement = [Pose()]
     res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', goal, timeout=60)
     assert isinstance(res, Rejected) and 'task.ee_displacement' in res.reason
+
+
+def test_an_atlas_store_behind_a_symlink_out_of_the_root_is_refused(ros, tmp_path):
+    outside = tmp_path / 'outside'
+    outside.mkdir()
+    (ros['output_root'] / 'maps').mkdir(exist_ok=True)
+    (ros['output_root'] / 'maps' / 'link').symlink_to(outside)
+    res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', _goal('maps/link'), timeout=60)
+    assert isinstance(res, Rejected) and 'output_name' in res.reason, res
+    assert list(outside.iterdir()) == []

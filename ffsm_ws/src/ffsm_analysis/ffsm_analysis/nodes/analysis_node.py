@@ -701,7 +701,7 @@ class AnalysisNode(Node):
             executor = make_executor(self.bounds.max_workers, self.dask_address,
                                      scenario=self.source)
             try:
-                r = run_atlas(spec, target.path, executor, resume=bool(goal.resume),
+                r = run_atlas(spec, target, executor, resume=bool(goal.resume),
                               progress=progress, cancel=canceled)
             finally:
                 executor.close(terminate=canceled())
