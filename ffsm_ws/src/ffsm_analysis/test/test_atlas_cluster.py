@@ -8,6 +8,7 @@ Cells use the paper scenario at its own 0.1 s control period (about 0.2 s per ce
 (files, processes), with generous timeouts for a loaded 2-core machine.
 """
 
+import json
 import os
 from pathlib import Path
 import re
@@ -15,8 +16,10 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
+import pyarrow.parquet as pq
 import pytest
 
 import ffsm_analysis
@@ -145,3 +148,70 @@ def test_a_cli_study_killed_with_sigkill_resumes_to_the_uninterrupted_table(seri
     computed = int(re.search(r'"cells_computed": (\d+)', done.stdout).group(1))
     assert computed == 12 - before                        # nothing finished is recomputed
     assert same_cells(read_atlas(out), serial)
+
+
+def _start_node(ns, root):
+    return subprocess.Popen(
+        [sys.executable, '-m', 'ffsm_analysis.nodes.analysis_node', '--ros-args', '-r',
+         f'__ns:=/{ns}', '-p', f'scenario:={SCEN}', '-p', f'output_root:={root}', '-p',
+         'max_workers:=1'], env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)
+
+
+def test_a_node_killed_with_sigkill_mid_atlas_resumes_to_the_uninterrupted_table(tmp_path):
+    """SIGKILL of the analysis node after its first stored chunk; a new node resumes the store."""
+    import rclpy
+    from rclpy.action import ActionClient
+
+    from ffsm_msgs.action import ComputeAtlas
+
+    grid = GoalGrid('box', (-1.0, -0.5, 0.0), (1.0, 0.5, 0.0), (3, 3, 1))
+    run_atlas(AtlasSpec(SCEN, grid, configurations=('A', 'B')), tmp_path / 'core', chunk_size=4)
+    core = read_atlas(tmp_path / 'core').drop_columns(['inputs_hash'])
+    ns, root = 'ffsm_atlas_kill', tmp_path / 'root'
+    goal = ComputeAtlas.Goal(box_lower=[-1.0, -0.5, 0.0], box_upper=[1.0, 0.5, 0.0],
+                             box_points=[3, 3, 1], configurations=['A', 'B'],
+                             output_name='killed')
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    client = rclpy.create_node('ffsm_atlas_kill_client', context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(client)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    proc = _start_node(ns, root)
+    try:
+        action = ActionClient(client, ComputeAtlas, f'/{ns}/compute_atlas')
+        assert action.wait_for_server(timeout_sec=120.0), 'node did not come up'
+        action.send_goal_async(goal)
+        cells = root / 'killed' / 'cells'
+        _wait(lambda: cells.is_dir() and len(list(cells.glob('chunk-*'))) >= 1
+              or proc.poll() is not None, 300, 'a stored chunk')
+        os.killpg(proc.pid, signal.SIGKILL)
+        assert proc.wait(30) == -signal.SIGKILL
+        before = pq.read_table(cells).num_rows             # stored when it was killed
+        assert 0 < before < 18
+        action.destroy()
+        # A fresh node on the same store (another namespace: the killed node's graph entries
+        # linger until their DDS lease ends, and a node refuses a name in use).
+        proc = _start_node(ns + '_2', root)
+        action = ActionClient(client, ComputeAtlas, f'/{ns}_2/compute_atlas')
+        assert action.wait_for_server(timeout_sec=120.0), 'node did not come back'
+        goal.resume = True
+        handle = action.send_goal_async(goal)
+        _wait(handle.done, 120, 'the goal accepted')
+        res_future = handle.result().get_result_async()
+        _wait(res_future.done, 300, 'the resumed atlas')
+        res = res_future.result().result
+        assert res.error_code == 0, res.error_msg
+        assert json.loads((root / 'killed' / 'atlas.json').read_text())['n_cells'] == 18
+        assert res.cells_done == 18 and res.cells_computed == 18 - before
+        got = read_atlas(root / 'killed').drop_columns(['inputs_hash'])
+        assert same_cells(got, core)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(30)
+        executor.shutdown()
+        client.destroy_node()
+        rclpy.shutdown(context=ctx)
