@@ -110,8 +110,6 @@ class TqdmProgress:
 
     def __call__(self, done: int, total: int, best: float, _elapsed: float,
                  _computed: int = 0) -> None:
-        if self.last == 0 and done > 0 and self.bar.n == 0:
-            self.bar.reset(total)
         self.bar.update(done - self.last)
         self.last = done
         if not math.isnan(best):
@@ -132,18 +130,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f'ffsm_atlas: {exc}', file=sys.stderr)
         return 1
     n = len(plan[2])
-    bar = TqdmProgress(n, a.quiet)
+    bar = None
     try:
         with make_executor(a.workers, a.scheduler, scenario=spec.scenario) as ex:
             print(f'{type(ex).__name__} with {ex.workers} worker(s): {n} cells '
                   f'({len(plan[1])} configurations, {plan[3]} IK failures)', file=sys.stderr)
+            bar = TqdmProgress(n, a.quiet)
             r = run_atlas(plan[0], a.output, ex, resume=a.resume, chunk_size=a.chunk_size,
                           progress=bar, plan=plan, task_seconds=a.task_seconds)
     except AtlasError as exc:
         print(f'ffsm_atlas: {exc}', file=sys.stderr)
         return 1
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     print(json.dumps({'store': str(r.path), 'cells': r.n_cells, 'cells_done': r.cells_done,
                       'cells_computed': r.cells_computed, 'chunks': r.chunks,
                       'chunk_size': r.chunk_size, 'wall_time_s': round(r.wall_time, 3),
