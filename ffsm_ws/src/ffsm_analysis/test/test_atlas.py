@@ -294,3 +294,21 @@ def test_cli_writes_the_same_table_and_resumes_a_finished_store(serial_atlas, tm
     assert 'holds an atlas already' in capsys.readouterr().err
     assert atlas_main(args + ['--resume']) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])['cells_computed'] == 0
+
+
+def test_a_shell_atlas_with_breakdown_stores_the_family_limits_of_every_cell(tmp_path):
+    spec = small_spec(grid=GoalGrid('shell', radii=(0.5,), directions=2),
+                      configurations=('A',), ik_seeds=1, seed=5, breakdown=True)
+    r = run_atlas(spec, tmp_path / 'shell', chunk_size=1)
+    table = read_atlas(tmp_path / 'shell')
+    rows = table.to_pylist()
+    assert r.cells_done == table.num_rows == 2 * (1 + (1 - r.ik_failures))
+    for row in rows:
+        assert math.hypot(row['dx'], row['dy'], row['dz']) == pytest.approx(0.5, rel=1e-12)
+        limits = [v for k, v in row.items() if k.startswith('limit_')]
+        assert len(limits) >= 5 and all(math.isfinite(v) for v in limits)
+        assert row['lambda_max'] <= min(limits) + 1e-5          # see the breakdown test
+    assert {row['label'] for row in rows} <= {'A', 'seed0'}
+    assert r.summary['figures'] == []                            # no plane to slice in a shell
+    manifest = json.loads((tmp_path / 'shell' / 'atlas.json').read_text())
+    assert manifest['breakdown'] and manifest['grid']['kind'] == 'shell'
