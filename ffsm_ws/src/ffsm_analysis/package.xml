@@ -32,9 +32,11 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- ffsm_mount expands arm .xacro files (ros-jazzy-xacro; pip: xacro) -->
   <exec_depend>xacro</exec_depend>
-  <!-- rosbags (MCAP recording, planner record_bag), cma (CMA-ES, optimize_trajectory) and toppra
-       (time-optimal timing, time_optimal.py) are on PyPI only, with no rosdep key: pip
-       (requirements.txt; docker/Dockerfile installs them). -->
+  <!-- capacity atlas: tqdm (ffsm_atlas progress bar) has a rosdep key. -->
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- rosbags (MCAP recording, planner record_bag), cma (CMA-ES, optimize_trajectory), toppra
+       (time-optimal timing, time_optimal.py) and pyarrow (atlas Parquet store) are on PyPI only,
+       with no rosdep key: pip (requirements.txt; docker/Dockerfile installs them). -->
   <!-- Dask (PSO workers, optional) has no rosdep key in rosdistro: install it with
        pip or apt (python3-dask python3-distributed); see docker/Dockerfile.  threadpoolctl (one
        BLAS thread per PSO evaluation; without it only the speed differs) likewise: pip or apt

@@ -72,6 +72,7 @@ def test_readme_commands_found():
     assert sum('/capacity_vs_duration' in c for c in cmds) == 1
     assert sum('/optimize_trajectory' in c for c in cmds) == 1
     assert sum('/time_optimal_timing' in c for c in cmds) == 1
+    assert sum('/compute_atlas' in c for c in cmds) == 1
 
 
 def _expect(cmd: str, out: str, cwd: Path) -> None:
@@ -141,6 +142,9 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
             result = out[out.index('Result:'):]
             assert 'straight_mlcc:' in result and 'evaluations: 12' in result, result[:3000]
             assert result.count('time_from_start:') >= 21, result[:3000]
+        if 'compute_atlas' in cmd:                        # 8 cells stored, summary last
+            assert (cwd / 'ffsm_output' / 'atlas1' / 'summary.json').is_file()
+            assert 'cells_done: 8' in out and 'store_path:' in out, out[-2000:]
     elif '/ffsm/optimize_initial_configuration' in cmd:
         assert 'q_ini=' in out, out[-2000:]
 

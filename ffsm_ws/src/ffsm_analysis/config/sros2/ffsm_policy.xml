@@ -25,6 +25,7 @@
           <actions execute="ALLOW">
             <action>optimize_initial_configuration</action>
             <action>analyze_capacity</action>
+            <action>compute_atlas</action>
             <action>optimize_trajectory</action>
           </actions>
           <topics publish="ALLOW">
@@ -76,6 +77,7 @@
           <actions call="ALLOW">
             <action>/ffsm/optimize_initial_configuration</action>
             <action>/ffsm/analyze_capacity</action>
+            <action>/ffsm/compute_atlas</action>
             <action>/ffsm/optimize_trajectory</action>
           </actions>
           <topics subscribe="ALLOW">
