@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from .attitude_control import BaseControl
 from .constraints import ConstraintLimits
 from .free_floating import FreeFloatingManipulator
 from .mlcc import SearchSettings
@@ -179,7 +180,18 @@ def parse_limits(section: dict, n: int, system: FreeFloatingManipulator | None =
         tol_base_rate=_scalar(section, 'tol_base_rate'),
         tol_ee_position=float(section.get('tol_ee_position', 0.0)),
         tol_ee_orientation=_scalar(section, 'tol_ee_orientation'),
+        wheel_momentum_max=section.get('wheel_momentum_max', ()) or (),
+        wheel_torque_max=section.get('wheel_torque_max', ()) or (),
     ).validated(n)
+
+
+def base_control_of(task: dict) -> BaseControl:
+    """``task.base_control`` and its controller keys (issue #22), validated."""
+    return BaseControl(
+        mode=str(task.get('base_control', 'free_floating') or 'free_floating'),
+        kp=task.get('attitude_kp', 0.0), kd=task.get('attitude_kd', 0.0),
+        torque_saturation=task.get('wheel_torque_saturation', ()) or (),
+        momentum_saturation=task.get('wheel_momentum_saturation', ()) or ()).validated()
 
 
 def _scalar(section: dict, key: str) -> float:
@@ -375,7 +387,8 @@ class Scenario:
             feedback_gain=float(d.get('feedback_gain', 0.0)),
             ee_trajectory=self.ee_trajectory,
             redundancy=str(d.get('redundancy_resolution', 'min_norm')),
-            redundancy_gain=float(d.get('redundancy_gain', 1.0)))
+            redundancy_gain=float(d.get('redundancy_gain', 1.0)),
+            base_control=base_control_of(d))
         kw.update(overrides)
         if ('ee_pose_des' not in overrides and self.ee_displacement is not None
                 and kw['ee_trajectory'] is None):

@@ -24,6 +24,7 @@ import numpy as np
 
 AXIS_NAMES = ('alpha_b (z)', 'beta_b (y)', 'gamma_b (x)')
 EE_ERROR_NAMES = ('position', 'orientation')
+WHEEL_AXIS_NAMES = ('x_b', 'y_b', 'z_b')      # base-frame axes of the wheel (CMG) array
 
 
 class ConstraintKind(IntEnum):
@@ -37,6 +38,8 @@ class ConstraintKind(IntEnum):
     SINGULARITY = 5
     BASE_RATE = 6
     EE_TRACKING_ERROR = 7
+    WHEEL_MOMENTUM = 8
+    WHEEL_TORQUE = 9
 
 
 class LimitsError(ValueError):
@@ -62,6 +65,22 @@ def _off_or_positive(value: object, name: str) -> float:
     if not math.isfinite(v) or v < 0.0:
         raise LimitsError(f'limits.{name}: must be finite and >= 0 (0 = off), got {v}')
     return v
+
+
+def _axis_limits(value: object, name: str) -> np.ndarray:
+    """Per-base-axis device limit: empty (off) or 3 values > 0 (inf: that axis unbounded)."""
+    arr = np.atleast_1d(np.asarray(value if value is not None else (), dtype=float)).ravel()
+    if arr.size == 0:
+        return np.zeros(0)
+    if arr.size == 1:
+        arr = np.full(3, float(arr[0]))
+    if arr.shape != (3,):
+        raise LimitsError(f'limits.{name}: expected 3 values (base axes x, y, z) or none (off), '
+                          f'got {arr.size}')
+    if np.any(np.isnan(arr)) or np.any(arr <= 0.0):
+        raise LimitsError(f'limits.{name}: must be > 0 per axis (inf: unbounded), got '
+                          f'{arr.tolist()}')
+    return arr
 
 
 def _tolerance(tol: object, limit: float, name: str) -> float:
@@ -102,6 +121,10 @@ class ConstraintLimits:
     tol_base_rate: float = 0.0
     tol_ee_position: float = 0.0
     tol_ee_orientation: float = 0.0
+    # Issue #22: the base's wheel (CMG) array, per base axis; empty = off.  Eq. 21 tolerance:
+    # 1 % of each axis' limit.
+    wheel_momentum_max: Any = ()      # |h_w,i| <= max_i (N m s), h_w in the base frame
+    wheel_torque_max: Any = ()        # |dh_w,i/dt| <= max_i (N m), derivative in the base frame
 
     def validated(self, n: int) -> ConstraintLimits:
         """Return a copy with every array checked and broadcast to ``n`` joints."""
@@ -122,7 +145,9 @@ class ConstraintLimits:
             base_rate_max=rate, ee_position_error_max=e_p, ee_orientation_error_max=e_r,
             tol_base_rate=_tolerance(self.tol_base_rate, rate, 'tol_base_rate'),
             tol_ee_position=_tolerance(self.tol_ee_position, e_p, 'tol_ee_position'),
-            tol_ee_orientation=_tolerance(self.tol_ee_orientation, e_r, 'tol_ee_orientation'))
+            tol_ee_orientation=_tolerance(self.tol_ee_orientation, e_r, 'tol_ee_orientation'),
+            wheel_momentum_max=_axis_limits(self.wheel_momentum_max, 'wheel_momentum_max'),
+            wheel_torque_max=_axis_limits(self.wheel_torque_max, 'wheel_torque_max'))
         if np.any(np.isinf(out.q_min) & (out.q_min > 0)) or np.any(
                 np.isinf(out.q_max) & (out.q_max < 0)) or np.any(
                 np.isposinf(out.tau_min)) or np.any(np.isneginf(out.tau_max)):
@@ -149,6 +174,11 @@ class ConstraintLimits:
                            math.inf)                         # an off half has no limit
             tol = np.where(on, [self.tol_ee_position, self.tol_ee_orientation], 1.0)
             out.append(EeTrackingError(lim, tol))
+        for cls, lim in ((WheelMomentum, self.wheel_momentum_max),
+                         (WheelTorque, self.wheel_torque_max)):
+            lim = np.asarray(lim, dtype=float)
+            if lim.size:
+                out.append(cls(lim, np.where(np.isfinite(lim), 0.01 * lim, 1.0)))
         return out
 
     @property
@@ -323,8 +353,27 @@ class EeTrackingError(MagnitudeConstraint):
     labels = EE_ERROR_NAMES
 
 
+class WheelMomentum(MagnitudeConstraint):
+    """|h_w,i| <= h_max,i (N m s): momentum stored in the wheels, base-frame axes (issue #22)."""
+
+    kind = ConstraintKind.WHEEL_MOMENTUM
+    name = 'wheel_momentum'
+    quantity = 'wheel_momentum'
+    labels = WHEEL_AXIS_NAMES
+
+
+class WheelTorque(MagnitudeConstraint):
+    """|dh_w,i/dt| <= tau_w_max,i (N m): the wheels' torque, base-frame axes (issue #22)."""
+
+    kind = ConstraintKind.WHEEL_TORQUE
+    name = 'wheel_torque'
+    quantity = 'wheel_torque'
+    labels = WHEEL_AXIS_NAMES
+
+
 FAMILY_CLASSES: tuple[type[Constraint], ...] = (JointRate, JointAngle, BaseAttitude, JointTorque,
-                                                BaseRate, EeTrackingError)
+                                                BaseRate, EeTrackingError, WheelMomentum,
+                                                WheelTorque)
 _BY_KIND = {c.kind: c for c in FAMILY_CLASSES}
 
 

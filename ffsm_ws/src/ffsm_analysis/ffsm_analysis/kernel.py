@@ -9,7 +9,8 @@ joint torques and base Euler angles of the Python block checker, and the constra
 
 :func:`fallback_reason` is the one place that decides which runs the kernel takes: open-loop pose
 tracking (mode 1, feedback gain 0, zero momentum, minimum-norm redundancy resolution, no
-end-effector error constraint; straight line or waypoints), the hot path of MLCC and PSO.
+end-effector error constraint, free-floating base; straight line or waypoints), the hot path of
+MLCC and PSO.
 Everything else runs on the Python loop, which stays the reference.
 
 ``FFSM_KERNEL`` selects: ``auto`` (default: compiled when built), ``python`` (always the Python
@@ -115,12 +116,20 @@ def _tracker_reason(tracker: Any) -> str | None:
     """The part of :func:`fallback_reason` that depends on the tracker only (kept per tracker)."""
     return task_reason(int(tracker.mode), tracker.task.feedback_gain, tracker.rows.closed_loop,
                        getattr(tracker, '_momentum', None), tracker.redundancy.name,
-                       tracker.limits)
+                       tracker.limits, _control_name(tracker))
+
+
+def _control_name(tracker: Any) -> str:
+    ctrl = getattr(tracker, 'base_control', None)
+    return str(getattr(ctrl, 'mode', ctrl or 'free_floating'))
 
 
 def task_reason(mode_number: int, feedback_gain: float, closed_loop: bool, momentum: Any,
-                redundancy: str, limits: Any) -> str | None:
+                redundancy: str, limits: Any,
+                base_control: str = 'free_floating') -> str | None:
     """The tracker-level decision from a task's fields (also before any tracker exists)."""
+    if base_control not in ('', 'free_floating'):
+        return f'base_control {base_control!r} (wheels: Python loop only, issue #22)'
     if mode_number != 1:
         return f'tracking mode {mode_number} (closed-loop rows)'
     if feedback_gain != 0.0 or closed_loop:
@@ -138,7 +147,7 @@ def task_reason(mode_number: int, feedback_gain: float, closed_loop: bool, momen
 
 
 def cost_path(mode_number: int, feedback_gain: float, momentum: Any, redundancy: str,
-              limits: Any) -> str:
+              limits: Any, base_control: str = 'free_floating') -> str:
     """Which per-sample cost of ``bounds.SAMPLE_COST_S`` a task's runs have.
 
     ``kernel`` where the compiled kernel takes them, else ``nullspace`` for a null-space
@@ -147,7 +156,7 @@ def cost_path(mode_number: int, feedback_gain: float, momentum: Any, redundancy:
     m = mode()
     if (m != 'python' and _EXT is not None and task_reason(
             mode_number, feedback_gain, feedback_gain > 0.0, momentum, redundancy,
-            limits) is None):
+            limits, base_control) is None):
         return 'kernel'
     return 'python' if redundancy == 'min_norm' else 'nullspace'
 
@@ -156,7 +165,7 @@ def tracker_cost_path(tracker: Any) -> str:
     """:func:`cost_path` of an existing tracker."""
     return cost_path(int(tracker.mode), tracker.task.feedback_gain,
                      getattr(tracker, '_momentum', None), tracker.redundancy.name,
-                     tracker.limits)
+                     tracker.limits, _control_name(tracker))
 
 
 _MOTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

@@ -29,6 +29,15 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from . import kernel
+from .attitude_control import (
+    FREE_FLOATING,
+    BaseControl,
+    hold_base_map,
+    hold_drift,
+    hold_wheel_momentum,
+    rotation_vector,
+    wheel_reaction_rows,
+)
 from .constraints import (
     AXIS_NAMES,
     Constraint,
@@ -83,6 +92,9 @@ class TrackingTask:
     ee_trajectory: EeTrajectory | None = None        # waypoints instead of the straight line
     redundancy: str = 'min_norm'
     redundancy_gain: float = 1.0
+    # Issue #22: base attitude control by wheels (attitude_control.py); a BaseControl or a mode
+    # name ('free_floating', the paper, by default).
+    base_control: BaseControl | str = field(default_factory=lambda: FREE_FLOATING)
 
     def profile(self) -> TrapezoidalProfile | SmoothStepProfile:
         """Time scaling: the trapezoid, or a smooth step over a waypoint trajectory."""
@@ -119,6 +131,16 @@ class TrackingResult:
     base_twist_local: np.ndarray | None = None   # (k, 6) Pinocchio local base twist [v; w]
     tracker: Any = field(default=None, repr=False)
     _ee_error: np.ndarray | None = field(default=None, repr=False)
+    # Issue #22: wheel momentum h_w and its rate dh_w/dt (k, 3; base frame, N m s and N m);
+    # None for a free-floating base (zero).
+    wheel_momentum: np.ndarray | None = None
+    wheel_torque: np.ndarray | None = None
+
+    @property
+    def wheel_momentum_peak(self) -> np.ndarray:
+        """(3,) max |h_w,i| over the run per base axis (N m s; zeros without wheels)."""
+        h = self.wheel_momentum
+        return np.abs(h).max(0) if h is not None and h.size else np.zeros(3)
 
     @property
     def ee_error(self) -> np.ndarray:
@@ -149,6 +171,9 @@ class TrackingResult:
             return self.base_rate[:, None]
         if quantity == 'ee_error':
             return self.ee_error
+        if quantity in ('wheel_momentum', 'wheel_torque'):
+            x = getattr(self, quantity)
+            return x if x is not None else np.zeros((self.times.size, 3))
         raise KeyError(quantity)
 
     def families(self) -> list[Constraint]:
@@ -256,6 +281,12 @@ class TrajectoryTracker:
             self._momentum = h0 if np.any(h0) else None
         self.limits = limits.validated(n)
         self.families = self.limits.families()
+        ctrl = task.base_control
+        ctrl = BaseControl(str(ctrl)) if isinstance(ctrl, str) else ctrl
+        self.base_control = ctrl.validated()
+        if self.base_control.active and mode != TrackingMode.POSE:
+            raise TaskError(f'task.base_control: {self.base_control.mode!r} needs tracking mode '
+                            f'1 (pose tracking); modes 2 and 3 prescribe the base attitude')
         self.redundancy = redundancy_resolution(task.redundancy, float(task.redundancy_gain),
                                                 self.limits.qdot_max)
         self.q0 = system.configuration(q_ini, task.base_pose_ini)
@@ -328,6 +359,13 @@ class TrajectoryTracker:
         closed_loop = rows.closed_loop
         resolve = None if self.redundancy.name == 'min_norm' else self.redundancy.resolve
         drift = self._momentum is not None
+        # --- issue #22: wheels (attitude_control.py); None for the paper's free-floating base.
+        ctrl = self.base_control if self.base_control.active else None
+        h_w = np.zeros((k_tot, 3)) if ctrl is not None else None
+        if ctrl is not None:
+            drift = drift or not ctrl.holds       # the controller's h_w enters as a drift twist
+            checker.wheels(h_w, self._rest_wheel_momentum(q) if ctrl.holds else np.zeros(3))
+        h_next = np.zeros(3)
         violation = None
         done = 0
         block_start = 0
@@ -343,6 +381,8 @@ class TrajectoryTracker:
                 break
             h_inv_hbm, _ = potrs(c_b, m[:6, 6:], lower=1)
             np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
+            if ctrl is not None and ctrl.holds:
+                hold_base_map(m, g_map[:6])                   # w_b = 0: linear rows only
             j_star = jac @ g_map                              # J* = J_m + J_b J_bm
             if closed_loop:
                 a, b = rows.rows(i, q, j_star, g_map[:6])
@@ -350,7 +390,8 @@ class TrajectoryTracker:
                 a, b = j_star, vel_d[i]
             if drift:
                 # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
-                v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q))
+                v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q), m,
+                                            ctrl, h_next)
                 b = b - rows.drift_rows(q, jac[:, :6] @ v_drift, v_drift)
             # (2) Eq. 10: minimum-norm solution via the 6x6 normal matrix, then the redundancy
             # resolution's self-motion (none for the paper's min_norm).
@@ -367,6 +408,13 @@ class TrajectoryTracker:
             if drift:
                 v[:6] += v_drift
             v_arr[i] = v
+            if ctrl is not None:
+                if ctrl.holds:
+                    h_w[i] = hold_wheel_momentum(m, v, self._local_angular_momentum(q, model,
+                                                                                   data))
+                else:                                 # PD law: h_w(t_{i+1}) from the state at t_i
+                    h_w[i] = h_next
+                    h_next = ctrl.step(h_next, self._attitude_error(q), v[3:6], dt)
             m_blk[i - block_start] = m
             if ee_pose is not None:
                 omi = data.oMi[last_joint]
@@ -396,8 +444,12 @@ class TrajectoryTracker:
             if early_exit and found is not None:
                 violation, done = found, checker.sample + 1
         violation = violation or checker.first
-        return self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
-                           checker.euler, checker.ee_error)
+        res = self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
+                          checker.euler, checker.ee_error)
+        if h_w is not None:
+            k = res.times.size
+            res.wheel_momentum, res.wheel_torque = h_w[:k].copy(), checker.h_dot[:k].copy()
+        return res
 
     def result(self, violation: Violation | None, done: int, early_exit: bool,
                qfull: np.ndarray, v_arr: np.ndarray, qdd: np.ndarray, tau: np.ndarray,
@@ -414,13 +466,52 @@ class TrajectoryTracker:
             limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
             tracker=self, _ee_error=ee_error[:k] if ee_error is not None else None)
 
-    def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray) -> np.ndarray:
-        """Local base twist carrying the momentum [P; L_G] at zero joint rates (Eqs. 1-2)."""
+    def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray,
+                     m: np.ndarray | None = None, ctrl: BaseControl | None = None,
+                     h_w: np.ndarray | None = None) -> np.ndarray:
+        """Local base twist carrying the momentum [P; L_G] at zero joint rates (Eqs. 1-2).
+
+        With wheels (issue #22) the bodies carry ``h0_local - [0; h_w]``; under attitude hold
+        only the linear part moves the base.
+        """
+        h_local = self._local_momentum(q, com)
+        if ctrl is not None and ctrl.holds:
+            return hold_drift(m, h_local)
+        if ctrl is not None:
+            h_local[3:] -= h_w
+        return lapack.dpotrs(c_b, h_local, lower=1)[0]
+
+    def _local_momentum(self, q: np.ndarray, com: np.ndarray) -> np.ndarray:
+        """The initial momentum about the base origin in base axes (zeros when there is none)."""
+        if self._momentum is None:
+            return np.zeros(6)
         r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         p, l_g = self._momentum[:3], self._momentum[3:]
         l_o = l_g + np.cross(com - q[:3], p)          # angular momentum about the base origin
-        h_local = np.r_[r_b.T @ p, r_b.T @ l_o]
-        return lapack.dpotrs(c_b, h_local, lower=1)[0]
+        return np.r_[r_b.T @ p, r_b.T @ l_o]
+
+    def _local_angular_momentum(self, q: np.ndarray, model: Any, data: Any) -> np.ndarray | None:
+        if self._momentum is None:
+            return None
+        return self._local_momentum(q, pin.centerOfMass(model, data, q))[3:]
+
+    def _rest_wheel_momentum(self, q: np.ndarray) -> np.ndarray:
+        """Attitude hold's h_w of the system at rest (qdot = 0) at ``q``: h_w before t_0."""
+        if self._momentum is None:
+            return np.zeros(3)
+        model, data = self.system.model, self.system.data
+        m = pin.crba(model, data, q)
+        v = np.zeros(model.nv)
+        v[:6] = hold_drift(m, self._local_momentum(q, pin.centerOfMass(model, data, q)))
+        return hold_wheel_momentum(m, v, self._local_angular_momentum(q, model, data))
+
+    def _attitude_error(self, q: np.ndarray) -> np.ndarray:
+        """PD error ``log3(R_b0^T R_b)`` (rad, base frame) from the quaternion of ``q``."""
+        q0 = self.q0
+        a = pin.Quaternion(q0[6], q0[3], q0[4], q0[5])
+        b = pin.Quaternion(q[6], q[3], q[4], q[5])
+        rel = a.conjugate() * b
+        return rotation_vector(np.array([rel.x, rel.y, rel.z, rel.w]))
 
     def tracking_error(self, res: TrackingResult) -> np.ndarray:
         """End-effector ``[position (m), orientation (rad)]`` error of a run against the path."""
@@ -474,6 +565,14 @@ class _BlockChecker:
         self.q0_conj = np.array([-q0.x, -q0.y, -q0.z, q0.w])
         self.first: Violation | None = None
         self.sample = -1                 # sample j of the violation check() returned last
+        self.h_w: np.ndarray | None = None            # issue #22: wheel momentum per sample
+        self.h_w_before = np.zeros(3)
+        self.h_dot = np.zeros((k_tot, 3))
+        self._zeros3 = np.zeros((CHECK_BLOCK, 3))
+
+    def wheels(self, h_w: np.ndarray, before: np.ndarray) -> None:
+        """The run's wheel momentum array (filled by the loop) and h_w before t_0."""
+        self.h_w, self.h_w_before = h_w, before
 
     def _relative_euler(self, quat: np.ndarray) -> np.ndarray:
         cx, cy, cz, cw = self.q0_conj
@@ -502,6 +601,15 @@ class _BlockChecker:
         self.qdd[i0:i1] = qdd
         mb, mbm = m[:, :6, :6], m[:, :6, 6:]
         rhs = np.einsum('kij,kj->ki', mbm, qdd) + h[:, :6]
+        hw = hdot = self._zeros3[:i1 - i0]
+        if self.h_w is not None:
+            # Issue #22: the wheels' torque on the base, -(dh_w/dt + w x h_w), is the base
+            # wrench of the free-floating ID (dh_w/dt by the backward difference, as qddot).
+            hw = self.h_w[i0:i1]
+            hw_prev = self.h_w[i0 - 1] if i0 > 0 else self.h_w_before
+            hdot = np.diff(np.vstack((hw_prev, hw)), axis=0) / dt
+            self.h_dot[i0:i1] = hdot
+            rhs[:, 3:] += wheel_reaction_rows(hw, hdot, v[i0:i1, 3:6])
         a_b = -np.linalg.solve(mb, rhs[:, :, None])[:, :, 0]
         tau = (h[:, 6:] + np.einsum('kij,kj->ki', m[:, 6:, 6:], qdd)
                + np.einsum('kij,kj->ki', m[:, 6:, :6], a_b))
@@ -512,7 +620,8 @@ class _BlockChecker:
         has_next = np.arange(i0, i1) + 1 < k_tot
         eul = self._relative_euler(nxt[:, 3:7])
         self.euler[i0 + 1:min(i1 + 1, k_tot)] = eul[has_next]
-        block = {'qdot': qd[i0:i1], 'q': nxt[:, 7:], 'euler': eul, 'tau': tau}
+        block = {'qdot': qd[i0:i1], 'q': nxt[:, 7:], 'euler': eul, 'tau': tau,
+                 'wheel_momentum': hw, 'wheel_torque': hdot}
         if self.ee_error is not None:
             pos, rot = self.ee_pose
             err = self.ee_error[i0:i1]

@@ -99,6 +99,7 @@ TIERS = {
 }
 SLOW_TESTS = {                   # single core tests of several seconds (the fast lane skips them)
     'test_mlcc_matches_reference_search',
+    'test_wheel_families_bind_the_held_capacity',      # issue #22: four capacity searches
 }
 SYSTEM_TESTS = {                 # tests of core modules that start processes of their own
     'test_workers_die_with_a_killed_parent', 'test_busy_node_stops_on_signal_and_its_workers_die',
