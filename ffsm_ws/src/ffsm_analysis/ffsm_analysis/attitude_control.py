@@ -55,7 +55,8 @@ def _saturation(value: object, name: str) -> np.ndarray:
         arr = np.full(3, float(arr[0]))
     if arr.shape != (3,) or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
         raise BaseControlError(f'task.{name}: expected 3 values > 0 (base axes x, y, z; inf: '
-                               f'unbounded) or none (unbounded), got {arr.tolist()}')
+                               f'unbounded) or none (unbounded), got {arr[:4].tolist()}'
+                               + (' ...' if arr.size > 4 else ''))
     return arr
 
 
@@ -74,7 +75,7 @@ class BaseControl:
         mode = str(self.mode or 'free_floating')
         if mode not in BASE_CONTROLS:
             raise BaseControlError(f'task.base_control: one of {list(BASE_CONTROLS)}, got '
-                                   f'{self.mode!r}')
+                                   f'{mode[:40]!r}')
         gains = []
         for name, g in (('attitude_kp', self.kp), ('attitude_kd', self.kd)):
             try:

@@ -187,6 +187,11 @@ class MlccResult:
     family_limits: list[Any] | None = None    # capacity.FamilyCapacity per family, if computed
     singularity: Any = None              # capacity.SingularityReport, if computed
 
+    @property
+    def wheel_momentum_peak(self) -> Any:
+        """(3,) peak |h_w,i| of the motion at lambda_max per base axis (N m s; issue #22)."""
+        return self.motion.wheel_momentum_peak
+
     def summary(self, joint_names: list[str] | None = None) -> str:
         """One line for people: lambda_max, mass, binding, and the next family's limit."""
         head = (f'lambda_max {self.lambda_max:.4f} ({self.payload_mass / 1e3:.4g} t)'

@@ -92,7 +92,7 @@ def system(desc):
 TIERS = {
     'ros': {'test_nodes', 'test_node_tasks', 'test_node_security', 'test_fuzz', 'test_any_robot',
             'test_node_capacity', 'test_node_hardening', 'test_mounting_nodes',
-            'test_node_describe', 'test_new_arm_end_to_end'},
+            'test_node_describe', 'test_new_arm_end_to_end', 'test_node_wheels'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli'},
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',
              'test_forensics'},

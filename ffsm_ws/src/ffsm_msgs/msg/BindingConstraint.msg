@@ -8,6 +8,8 @@ uint8 KIND_JOINT_TORQUE=4   # tau_min_i <= tau_i <= tau_max_i
 uint8 KIND_SINGULARITY=5    # dynamic singularity of the generalized Jacobian
 uint8 KIND_BASE_RATE=6      # |w_b| <= base_rate_max (index 0)
 uint8 KIND_EE_TRACKING_ERROR=7  # end-effector deviation: index 0 position [m], 1 orientation [rad]
+uint8 KIND_WHEEL_MOMENTUM=8  # |h_w,i| <= wheel_momentum_max_i, base axes x, y, z (index 0..2) [N m s]
+uint8 KIND_WHEEL_TORQUE=9    # |dh_w,i/dt| <= wheel_torque_max_i, base axes (index 0..2) [N m]
 
 uint8 kind          # one of KIND_*
 string kind_name    # human-readable name of kind, e.g. 'joint_torque'

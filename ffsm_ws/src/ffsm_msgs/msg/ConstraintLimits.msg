@@ -23,3 +23,7 @@ float64 ee_orientation_error_max  # end-effector orientation deviation from the 
 float64 tol_base_rate             # [rad/s]
 float64 tol_ee_position           # [m]
 float64 tol_ee_orientation        # [rad]
+# Base attitude control by wheels or CMGs (TaskDefinition.base_control), per base-frame axis
+# x, y, z: 3 values or empty (off; 0 values are refused). Eq. 21 tolerance: 1 % of the limit.
+float64[] wheel_momentum_max      # |h_w,i|, momentum stored in the wheel array [N m s]
+float64[] wheel_torque_max        # |dh_w,i/dt|, the array's torque [N m]

@@ -14,6 +14,8 @@ float64 base_attitude   # [rad]
 float64 base_rate           # [rad/s]
 float64 ee_position_error   # [m]
 float64 ee_orientation_error  # [rad]
+float64 wheel_momentum      # [N m s] (ConstraintLimits.wheel_momentum_max)
+float64 wheel_torque        # [N m] (ConstraintLimits.wheel_torque_max)
 
 float64[] per_joint_torque_peak   # peak |tau_i| over the path per joint [N m]
 float64[] per_joint_rate_peak     # peak |qdot_i| over the path per joint [rad/s]

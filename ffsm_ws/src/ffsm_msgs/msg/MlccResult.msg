@@ -31,6 +31,7 @@ string payload_frame         # frame the payload (PayloadSpec) was given in
 BindingConstraint binding
 float64 tau_max              # peak absolute joint torque at lambda_max [N m]
 float64 phi_b_max            # peak absolute base attitude deviation at lambda_max [rad]
+float64[3] wheel_momentum_peak  # peak |h_w,i| per base axis x, y, z at lambda_max [N m s]; 0: free floating
 ConstraintMargins margins    # margins at lambda_max
 # Per constraint family: the coefficient at which it alone is first violated (capacity
 # breakdown; evaluate_mlcc and the optimization's result).  Empty where not computed.

@@ -85,3 +85,14 @@ trajectory_msgs/MultiDOFJointTrajectory ee_trajectory
 string redundancy_resolution
 # Null-space gain k in [0, 1] of those schemes (1 = full minimization). 0 => node default (1).
 float64 redundancy_gain
+
+# Base attitude control (momentum-exchange devices: reaction wheels or CMGs; README "Attitude
+# control by wheels"). Empty => node default ("free_floating", the paper). "attitude_hold": ideal
+# wheels keep the base angular velocity zero (the base still translates); "wheel_controller": a
+# PD law on the base attitude error, dh_w/dt = sat(kp e + kd w_b) per base axis, the base rotates
+# when the wheels saturate. Modes 2 and 3 (base attitude prescribed) need "free_floating".
+string base_control
+float64 attitude_kp                   # wheel_controller: [N m/rad], >= 0, <= 1e15; 0 => node default
+float64 attitude_kd                   # wheel_controller: [N m s/rad], >= 0, <= 1e15; 0 => node default
+float64[] wheel_torque_saturation     # wheel_controller: per base axis [N m]; empty => node default
+float64[] wheel_momentum_saturation   # wheel_controller: per base axis [N m s]; empty => node default

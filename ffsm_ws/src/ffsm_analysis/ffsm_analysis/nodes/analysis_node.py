@@ -235,7 +235,8 @@ class AnalysisNode(Node):
                                                  'redundancy')}
         path = kernel.cost_path(int(fields['mode'] or 1), float(fields['feedback_gain'] or 0.0),
                                 fields['momentum'], fields['redundancy'] or 'min_norm',
-                                overrides['limits'])
+                                overrides['limits'],
+                                getattr(overrides.get('base_control'), 'mode', 'free_floating'))
         traj = overrides.get('ee_trajectory')
         duration = traj.duration if traj is not None else overrides['total_time']
         samples = int(round(duration / overrides['dt'])) + 1

@@ -31,8 +31,9 @@ from ffsm_msgs.msg import (
     TaskDefinition,
 )
 
+from ..attitude_control import BaseControl
 from ..bounds import RequestBounds
-from ..config import Scenario
+from ..config import Scenario, base_control_of
 from ..constraints import ConstraintKind, ConstraintLimits, index_name
 from ..ik import solve_initial_configuration
 from ..mlcc import MlccResult as CoreMlcc
@@ -323,11 +324,33 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
     gain = float(msg.redundancy_gain) or float(d.get('redundancy_gain', 1.0))
     if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
         raise RequestError(f'task.redundancy_gain: must be in [0, 1], got {gain}')
-    return dict(ee_pose_des=goal, ee_displacement=displacement, base_pose_ini=base,
+    control = base_control_from_msg(msg, scenario, mode)
+    return dict(base_control=control, ee_pose_des=goal, ee_displacement=displacement, base_pose_ini=base,
                 total_time=times['total_time'], accel_time=times['accel_time'],
                 decel_time=times['decel_time'], dt=times['control_period'],
                 mode=TrackingMode(mode), base_attitude_final=base_final, tracked=tracked,
                 momentum=momentum, ee_trajectory=traj, redundancy=scheme, redundancy_gain=gain)
+
+
+# --- issue #22: base attitude control by wheels -------------------------------------------------
+def base_control_from_msg(msg: TaskDefinition, scenario: Scenario, mode: int) -> BaseControl:
+    """TaskDefinition.base_control and its controller fields over the scenario's (validated)."""
+    dft = base_control_of(scenario.task_defaults)
+    try:
+        ctrl = BaseControl(
+            mode=msg.base_control or dft.mode,
+            kp=float(msg.attitude_kp) or dft.kp, kd=float(msg.attitude_kd) or dft.kd,
+            torque_saturation=(np.asarray(msg.wheel_torque_saturation, float)
+                               if len(msg.wheel_torque_saturation) else dft.torque_saturation),
+            momentum_saturation=(np.asarray(msg.wheel_momentum_saturation, float)
+                                 if len(msg.wheel_momentum_saturation)
+                                 else dft.momentum_saturation)).validated()
+    except (TypeError, ValueError) as exc:
+        raise RequestError(str(exc)) from exc
+    if ctrl.active and mode != TrackingMode.POSE:
+        raise RequestError(f'task.base_control: {ctrl.mode!r} needs tracking mode 1 (pose '
+                           f'tracking); modes 2 and 3 prescribe the base attitude')
+    return ctrl
 
 
 def finish_goal(fields: dict[str, Any], scenario: Scenario, start: pin.SE3) -> dict[str, Any]:
@@ -571,6 +594,9 @@ def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
                  'tol_base_rate', 'tol_ee_position', 'tol_ee_orientation'):
         v = float(getattr(spec, name))
         kw[name] = v if v else getattr(dft, name)
+    for name in ('wheel_momentum_max', 'wheel_torque_max'):           # issue #22
+        vals = getattr(spec, name)
+        kw[name] = np.asarray(vals, float) if len(vals) else getattr(dft, name)
     try:
         return ConstraintLimits(**kw).validated(n)
     except ValueError as exc:
@@ -637,6 +663,8 @@ def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
         joint_angle=_margin(m['joint_angle']), joint_rate=_margin(m['joint_rate']),
         joint_torque=_margin(m['joint_torque']), base_attitude=_margin(m['base_attitude']),
         base_rate=_margin(m.get('base_rate', math.inf)),
+        wheel_momentum=_margin(m.get('wheel_momentum', math.inf)),
+        wheel_torque=_margin(m.get('wheel_torque', math.inf)),
         ee_position_error=_margin(float(ee[0])), ee_orientation_error=_margin(float(ee[1])),
         per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
         per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
@@ -671,6 +699,10 @@ def motion_to_msg(res: TrackingResult, joint_names: list[str], frame_id: str = '
     return MotionPlan(joint_trajectory=jt, base_trajectory=bt,
                       ee_position_error=_fl(err[:, 0]), ee_orientation_error=_fl(err[:, 1]),
                       base_attitude_euler=_fl(res.base_euler[idx]),
+                      wheel_momentum=(_fl(res.wheel_momentum[idx])
+                                      if res.wheel_momentum is not None else []),
+                      wheel_torque=(_fl(res.wheel_torque[idx])
+                                    if res.wheel_torque is not None else []),
                       complete=bool(res.complete), feasible=bool(res.feasible))
 
 
@@ -762,6 +794,7 @@ def mlcc_to_msg(res: CoreMlcc, task: TrackingTask, payload: Payload, joint_names
     out.payload_frame = payload.frame
     out.binding = binding_to_msg(res.binding, joint_names)
     out.margins = margins_to_msg(res.motion)
+    out.wheel_momentum_peak = _fl(res.wheel_momentum_peak)
     out.family_limits = [capacity_to_msg(c, joint_names) for c in res.family_limits or ()]
     if res.singularity is not None:
         out.min_singular_value = _f(res.singularity.min_singular_value)
