@@ -325,7 +325,8 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
     if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
         raise RequestError(f'task.redundancy_gain: must be in [0, 1], got {gain}')
     control = base_control_from_msg(msg, scenario, mode)
-    return dict(base_control=control, ee_pose_des=goal, ee_displacement=displacement, base_pose_ini=base,
+    return dict(base_control=control,
+                ee_pose_des=goal, ee_displacement=displacement, base_pose_ini=base,
                 total_time=times['total_time'], accel_time=times['accel_time'],
                 decel_time=times['decel_time'], dt=times['control_period'],
                 mode=TrackingMode(mode), base_attitude_final=base_final, tracked=tracked,
