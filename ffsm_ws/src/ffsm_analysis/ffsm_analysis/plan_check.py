@@ -20,13 +20,16 @@ MOMENTUM_TOLERANCE = 1e-6   # relative to the momentum the joint motion alone ca
 
 def momentum_drift(system: FreeFloatingManipulator, base: np.ndarray, q: np.ndarray,
                    qdot: np.ndarray, base_twist: np.ndarray,
-                   payload: pin.Inertia | None = None, samples: int = 40) -> float:
+                   payload: pin.Inertia | None = None, samples: int = 40,
+                   wheels: np.ndarray | None = None) -> float:
     """Largest change of the centroidal momentum along the motion, relative to its scale.
 
     ``base`` (k, 7) XYZQUAT, ``q``/``qdot`` (k, n), ``base_twist`` (k, 6) the *inertial* base
     twist ``[v; w]`` of the base frame origin (as ``TrackingResult.base_velocity`` and
     ``MotionPlan`` carry it); ``payload`` the payload's spatial inertia in the last link frame
     (fused with the last link as in Eq. 5).  ``samples`` evenly spaced samples are checked.
+    ``wheels`` (k, 3): the momentum stored in the base's wheels, base frame (issue #22; None:
+    a free-floating base); the total, bodies plus ``R_b h_w``, is what is conserved.
     The scale is the largest momentum of the joint motion alone, so that the value says how
     much of what the base had to cancel was not cancelled.
     """
@@ -46,6 +49,8 @@ def momentum_drift(system: FreeFloatingManipulator, base: np.ndarray, q: np.ndar
         v = np.r_[r.T @ base_twist[i, :3], r.T @ base_twist[i, 3:], qdot[i]]
         ag = pin.computeCentroidalMap(model, data, qi)
         h = ag @ v
+        if wheels is not None:
+            h[3:] += r @ wheels[i]
         scale = max(scale, float(np.abs(ag[:, 6:] @ qdot[i]).max()))
         h0 = h if h0 is None else h0
         worst = max(worst, float(np.abs(h - h0).max()))

@@ -321,3 +321,32 @@ def test_wheels_need_pose_tracking(sc):
         TrajectoryTracker(sc.system, sc.task(sc.configuration('B'), base_control='attitude_hold',
                                              mode=TrackingMode.POSITION_FIXED_BASE_ATTITUDE),
                           sc.limits)
+
+
+def test_planner_check_counts_the_wheel_momentum(sc):
+    """plan_check: a held motion conserves bodies + wheels; without h_w it looks forged."""
+    from ffsm_analysis.plan_check import MOMENTUM_TOLERANCE, momentum_drift
+
+    _, res = run(sc, 'attitude_hold', lam=0.3)
+    payload = sc.payload.inertia_of(0.3)
+    twist = res.base_velocity()
+    assert momentum_drift(sc.system, res.base, res.q, res.qdot, twist, payload,
+                          wheels=res.wheel_momentum) < 1e-9
+    assert momentum_drift(sc.system, res.base, res.q, res.qdot, twist,
+                          payload) > MOMENTUM_TOLERANCE
+    assert momentum_drift(sc.system, res.base, res.q, res.qdot, twist, payload,
+                          wheels=0.9 * res.wheel_momentum) > MOMENTUM_TOLERANCE
+
+
+@pytest.mark.parametrize('name', ['variant_wheels', 'canadarm2_iss_cmg'])
+def test_shipped_wheel_scenarios(name):
+    """The scenarios' device figures (ISS CMGs: 4 x 4760 N m s, 4 x 258 N m; the per-axis cube
+    inside the sphere) reach the task and the limits."""
+    s = load_scenario(name)
+    ctrl = base_control_of(s.task_defaults)
+    assert ctrl.mode == 'attitude_hold' and s.task().base_control.mode == 'attitude_hold'
+    np.testing.assert_allclose(s.limits.wheel_momentum_max, 4 * 4760.0 / math.sqrt(3), rtol=1e-4)
+    np.testing.assert_allclose(s.limits.wheel_torque_max, 4 * 258.0 / math.sqrt(3), rtol=1e-3)
+    np.testing.assert_allclose(ctrl.momentum_saturation, s.limits.wheel_momentum_max)
+    names = [f.name for f in s.limits.families()]
+    assert 'wheel_momentum' in names and 'wheel_torque' in names

@@ -1,5 +1,7 @@
 """Issue #22 through ROS: base_control, wheel limits, binding kinds, h_w in the motion."""
 
+import time
+
 from builtin_interfaces.msg import Duration
 import numpy as np
 import pytest
@@ -48,6 +50,8 @@ def test_held_base_with_a_wheel_limit_binds_on_the_wheels(ros, sc):
                                                               base_control='attitude_hold'),
                                            sc.limits), sc.payload, sc.search)
     cap = [float(v) for v in 0.5 * held.wheel_momentum_peak]
+    planner = ros['planner']
+    published, rejected = planner.published, planner.rejected_results
     res = _mlcc(ros, _req(wheel_momentum_max=cap))
     assert res.error_code == 0, res.error_msg
     assert res.binding.kind == BindingConstraint.KIND_WHEEL_MOMENTUM == \
@@ -66,6 +70,11 @@ def test_held_base_with_a_wheel_limit_binds_on_the_wheels(ros, sc):
     assert h.shape[0] == len(res.motion.joint_trajectory.points)
     np.testing.assert_allclose(np.abs(h).max(0), res.wheel_momentum_peak)
     np.testing.assert_allclose(res.motion.base_attitude_euler, 0.0, atol=1e-12)
+    # The planner republishes it: bodies + wheels conserve momentum (plan_check with h_w).
+    deadline = time.monotonic() + 30.0
+    while planner.published == published and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert planner.published > published and planner.rejected_results == rejected
 
 
 def test_free_floating_reports_no_wheels(ros):

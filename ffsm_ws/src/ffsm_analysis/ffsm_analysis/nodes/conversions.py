@@ -924,4 +924,8 @@ def motion_from_msg(motion: MotionPlan, joint_names: list[str], max_points: int
                                  tw.angular.y, tw.angular.z], f'{where}: base twist', 6)
     if k > 1 and np.any(np.diff(times) <= 0.0):
         raise RequestError('motion.joint_trajectory: time_from_start must increase')
-    return {'times': times, 'q': q, 'qdot': qd, 'base': base, 'base_twist': twist}
+    # Issue #22: the wheels' stored momentum, s x 3 (empty: a free-floating base).
+    h_w = (_finite_list(motion.wheel_momentum, 'motion.wheel_momentum', 3 * k).reshape(k, 3)
+           if len(motion.wheel_momentum) else None)
+    return {'times': times, 'q': q, 'qdot': qd, 'base': base, 'base_twist': twist,
+            'wheel_momentum': h_w}

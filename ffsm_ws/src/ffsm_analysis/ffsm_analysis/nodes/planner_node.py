@@ -271,7 +271,7 @@ class PlannerNode(Node):
             raise cv.RequestError('payload_inertia: must be finite')
         payload = pin.Inertia(float(pi.m), com, inertia) if pi.m > 0.0 else None
         drift = momentum_drift(sysm, arrays['base'], arrays['q'], arrays['qdot'],
-                               arrays['base_twist'], payload)
+                               arrays['base_twist'], payload, wheels=arrays['wheel_momentum'])
         if not drift <= MOMENTUM_TOLERANCE:
             raise cv.RequestError(f'motion: momentum not conserved on this model (relative '
                                   f'change {drift:.3g} > {MOMENTUM_TOLERANCE:g}): not a '
