@@ -101,6 +101,9 @@ def _expect(cmd: str, out: str, cwd: Path) -> None:
             assert 'JointTrajectoryPoint(' in out
         if 'base_rate_max' in cmd:
             assert "kind_name='base_rate'" in out, out[-2000:]
+        if 'base_control' in cmd:          # issue #22: the wheels bind, h_w reported
+            assert "kind_name='wheel_momentum'" in out, out[-2000:]
+            assert abs(lam - 0.565) < 0.01 and 'wheel_momentum_peak=' in out, out[-2000:]
         if 'ee_displacement' in cmd:
             assert "kind_name='base_attitude'" in out, out[-2000:]
     elif '/ffsm/capacity_vs_duration' in cmd:
