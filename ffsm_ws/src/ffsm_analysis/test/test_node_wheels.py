@@ -124,3 +124,17 @@ def test_bad_wheel_requests_are_refused_naming_the_field(ros, mutate, field):
     assert field in res.error_msg and len(res.error_msg) < 400
     ok = _mlcc(ros, _req(control=''))                 # the node keeps serving
     assert ok.error_code == 0
+
+
+def test_feasibility_reports_the_wheel_momentum(ros, sc):
+    from ffsm_msgs.srv import CheckPayloadFeasibility
+
+    req = CheckPayloadFeasibility.Request(payload_lambda=0.3)
+    req.task = _req().task
+    res = call(ros, CheckPayloadFeasibility, ros['ns'] + '/check_payload_feasibility', req).result
+    assert res.error_code == 0, res.error_msg
+    core = TrajectoryTracker(sc.system, sc.task(sc.configuration('B'), dt=DT,
+                                                base_control='attitude_hold'),
+                             sc.limits).simulate(sc.payload, 0.3, early_exit=False)
+    np.testing.assert_allclose(res.wheel_momentum_peak, core.wheel_momentum_peak)
+    assert min(res.wheel_momentum_peak) > 100.0 and res.phi_b_max < 1e-12

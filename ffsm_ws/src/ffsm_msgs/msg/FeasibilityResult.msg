@@ -23,4 +23,5 @@ BindingConstraint first_violation  # first violated constraint; kind NONE if fea
 ConstraintMargins margins        # margins along the path
 float64 tau_max                  # peak absolute joint torque [N m]
 float64 phi_b_max                # peak absolute base attitude deviation [rad]
+float64[3] wheel_momentum_peak   # peak |h_w,i| per base axis x, y, z [N m s]; 0: free floating
 MotionPlan motion                # empty when not requested

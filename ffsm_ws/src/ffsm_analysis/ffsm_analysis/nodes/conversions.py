@@ -819,6 +819,7 @@ def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
     out.first_violation = (binding_to_msg((v.kind, v.index, v.time, v.value, v.limit),
                                           joint_names) if v else BindingConstraint())
     out.margins = margins_to_msg(res)
+    out.wheel_momentum_peak = _fl(res.wheel_momentum_peak)
     if include_motion:
         out.motion = motion_to_msg(res, joint_names)
     return out
