@@ -60,7 +60,7 @@ def _saturation(value: object, name: str) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BaseControl:
     """How the base attitude is controlled (module docstring); SI units, base-frame axes."""
 
@@ -89,6 +89,17 @@ class BaseControl:
         return BaseControl(mode, gains[0], gains[1],
                            _saturation(self.torque_saturation, 'wheel_torque_saturation'),
                            _saturation(self.momentum_saturation, 'wheel_momentum_saturation'))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, BaseControl):
+            return NotImplemented
+        return (self.mode, self.kp, self.kd) == (other.mode, other.kp, other.kd) and all(
+            np.array_equal(np.asarray(a, float), np.asarray(b, float)) for a, b in (
+                (self.torque_saturation, other.torque_saturation),
+                (self.momentum_saturation, other.momentum_saturation)))
+
+    def __hash__(self) -> int:
+        return hash((self.mode, self.kp, self.kd))
 
     @property
     def active(self) -> bool:

@@ -350,3 +350,17 @@ def test_shipped_wheel_scenarios(name):
     np.testing.assert_allclose(ctrl.momentum_saturation, s.limits.wheel_momentum_max)
     names = [f.name for f in s.limits.families()]
     assert 'wheel_momentum' in names and 'wheel_torque' in names
+
+
+def test_workers_get_the_base_control(sc):
+    """Optimizations and sweeps hand TrackingTask overrides to worker processes (pickled)."""
+    import pickle
+
+    from ffsm_analysis.problem import Problem
+
+    ctrl = pd(0.3, torque_saturation=[10.0, 20.0, 30.0])
+    problem = pickle.loads(pickle.dumps(Problem.from_overrides('variant_base_inertia',
+                                                               {'base_control': ctrl})))
+    tr = problem.tracker(sc.configuration('B'))
+    assert tr.base_control == ctrl.validated() and tr.base_control != BaseControl()
+    np.testing.assert_array_equal(tr.base_control.torque_saturation, [10.0, 20.0, 30.0])
