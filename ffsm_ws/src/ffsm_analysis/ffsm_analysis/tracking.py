@@ -12,6 +12,9 @@ At each sample i (t_i = i dt) with state (q_i, base pose_i):
 5. joint torques by free-floating inverse dynamics with ``qddot_i = (qdot_i - qdot_{i-1}) / dt``.
 
 The path is the paper's straight line or a waypoint trajectory (:mod:`ffsm_analysis.trajectory`).
+With wheels holding or controlling the base attitude (``TrackingTask.base_control``, issue #22,
+:mod:`ffsm_analysis.attitude_control`) step 1 uses the held base's map (w_b = 0) or the stored
+momentum h_w as a drift twist, and step 5 includes the wheels' torque on the base.
 Constraints (:mod:`ffsm_analysis.constraints`) are checked in the paper's order
 J* -> qdot -> q -> Phi_b -> tau (Section 3.3 (4)), then the optional base rate and end-effector
 error, and the simulation stops at the first violation when ``early_exit`` is set.
