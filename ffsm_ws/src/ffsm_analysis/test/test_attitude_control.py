@@ -364,3 +364,20 @@ def test_workers_get_the_base_control(sc):
     tr = problem.tracker(sc.configuration('B'))
     assert tr.base_control == ctrl.validated() and tr.base_control != BaseControl()
     np.testing.assert_array_equal(tr.base_control.torque_saturation, [10.0, 20.0, 30.0])
+
+
+def test_the_readme_table_script_runs(monkeypatch, capsys):
+    """doc/wheels_table.py (README table) on B at a coarse period: every line, held != free."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / 'doc' / 'wheels_table.py'
+    spec = importlib.util.spec_from_file_location('wheels_table', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.setattr('sys.argv', ['wheels_table.py', '--configurations', 'B', '--dt', '1.0'])
+    mod.main()
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith('| variant')]
+    assert len(rows) == 6
+    assert 'base_attitude' in rows[0] and 'base_attitude' not in rows[1]
+    assert 'incompetent' in rows[3] and 'wheel_torque' in rows[3]
