@@ -107,13 +107,17 @@ def test_attitude_hold_keeps_the_attitude_and_translates_the_base(sc):
 
 
 def test_zero_gains_equal_free_floating(sc):
-    """kp = kd = 0: h_w stays 0 and the motion is the free-floating one (another code path)."""
+    """kp = kd = 0: h_w stays 0 and the motion is the free-floating one (another code path).
+
+    The free-floating run may take the compiled kernel, the wheel run the Python loop: they agree
+    to rounding on this well-conditioned run (1e-9 of each quantity's scale, as test_golden).
+    """
     _, free = run(sc, 'free_floating')
     _, zero = run(sc, BaseControl('wheel_controller', 0.0, 0.0))
     assert np.all(zero.wheel_momentum == 0.0)
     for a, b in ((free.q, zero.q), (free.base, zero.base), (free.tau, zero.tau),
                  (free.base_euler, zero.base_euler)):
-        np.testing.assert_allclose(b, a, rtol=0.0, atol=1e-12 * max(1.0, np.max(np.abs(a))))
+        np.testing.assert_allclose(b, a, rtol=0.0, atol=1e-9 * max(1.0, np.max(np.abs(a))))
 
 
 def test_wheel_controller_converges_to_attitude_hold_as_gains_grow(sc):
