@@ -93,7 +93,7 @@ TIERS = {
     'ros': {'test_nodes', 'test_node_tasks', 'test_node_security', 'test_fuzz', 'test_any_robot',
             'test_node_capacity', 'test_node_hardening', 'test_mounting_nodes',
             'test_node_describe', 'test_new_arm_end_to_end', 'test_node_trajectory',
-            'test_node_atlas'},
+            'test_node_atlas', 'test_node_wheels'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli',
                'test_atlas_cluster'},
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',
@@ -103,6 +103,7 @@ SLOW_TESTS = {                   # single core tests of several seconds (the fas
     'test_mlcc_matches_reference_search',
     'test_optimized_path_beats_the_straight_line_and_reproduces_its_lambda',
     'test_same_seed_same_result_and_pso_too',
+    'test_wheel_families_bind_the_held_capacity',      # issue #22: four capacity searches
 }
 SYSTEM_TESTS = {                 # tests of core modules that start processes of their own
     'test_workers_die_with_a_killed_parent', 'test_busy_node_stops_on_signal_and_its_workers_die',
