@@ -169,6 +169,11 @@ def _check_inputs(task: TrackingTask, lam: float) -> None:
     if task.momentum is not None and np.any(np.asarray(task.momentum) != 0.0):
         raise TaskError('task.momentum: must be zero (a drift makes the joint path depend on '
                         'the timing and adds a constant term to the dynamics)')
+    ctrl = task.base_control
+    mode = ctrl if isinstance(ctrl, str) else ctrl.mode
+    if mode != 'free_floating':
+        raise TaskError(f'task.base_control: time-optimal timing needs the free-floating base '
+                        f'(its inverse dynamics has no wheel torque), got {mode!r}')
 
 
 def _reference_task(task: TrackingTask) -> TrackingTask:

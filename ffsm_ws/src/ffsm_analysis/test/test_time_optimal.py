@@ -198,6 +198,9 @@ def test_bad_inputs_are_refused_naming_the_field(variant):
             time_optimal_timing(sysm, task, lim, pl, 0.1, settings)
     with pytest.raises(TaskError, match='task.feedback_gain'):
         time_optimal_timing(sysm, dataclasses.replace(task, feedback_gain=0.5), lim, pl, 0.1)
+    with pytest.raises(TaskError, match="task.base_control: .* got 'attitude_hold'"):
+        time_optimal_timing(sysm, dataclasses.replace(task, base_control='attitude_hold'), lim,
+                            pl, 0.1)
     with pytest.raises(TaskError, match='task.mode'):
         time_optimal_timing(sysm, dataclasses.replace(
             task, mode=TrackingMode.POSITION_BASE_ATTITUDE_PROFILE), lim, pl, 0.1)
