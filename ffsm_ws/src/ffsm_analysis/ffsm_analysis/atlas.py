@@ -712,7 +712,10 @@ def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Any, orientation: int = 0
     k = nz // 2
     zs = np.linspace(grid.lower[2], grid.upper[2], nz)
     fig, ax = plt.subplots(figsize=(5.0, 4.0))
-    ext = [grid.lower[0], grid.upper[0], grid.lower[1], grid.upper[1]]
+    # A single row or column of goals (lower == upper) gets a unit-wide cell, not a zero span.
+    ext = [v for i in (0, 1) for v in ((grid.lower[i] - 0.5, grid.upper[i] + 0.5)
+                                      if grid.lower[i] == grid.upper[i]
+                                      else (grid.lower[i], grid.upper[i]))]
     sl = lam[:, :, k]
     # A goal at (or next to) the start pose carries up to lambda_upper: colours up to the
     # 95th percentile, so that one such cell does not flatten the rest of the map.

@@ -73,12 +73,23 @@ def wait_future(future: Any, timeout: float, what: str) -> Any:
 
 def call(ros: dict, srv_type: Any, name: str, request: Any, timeout: float = 60.0) -> Any:
     """Call a service and wait for its response."""
-    cli = ros['client'].create_client(srv_type, name)
-    try:
-        assert cli.wait_for_service(timeout_sec=DISCOVERY_S), f'{name} not available'
-        return wait_future(cli.call_async(request), timeout, name)
-    finally:
-        ros['client'].destroy_client(cli)
+    cli = _client(ros, srv_type, name, lambda: ros['client'].create_client(srv_type, name))
+    assert cli.wait_for_service(timeout_sec=DISCOVERY_S), f'{name} not available'
+    return wait_future(cli.call_async(request), timeout, name)
+
+
+def _client(ros: dict, kind: Any, name: str, make: Any) -> Any:
+    """One client per (type, name) for the graph's life, destroyed with its node.
+
+    Destroying an action client while the executor thread is building its wait set races
+    (rclpy: "Failed to add 'rcl_action_client_t' to wait set: action client pointer is
+    invalid", which kills the spin thread); keeping the clients avoids it.
+    """
+    cache = ros.setdefault('clients', {})
+    key = (kind, name)
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
 
 
 class Rejected:
@@ -100,23 +111,21 @@ def run_action(ros: dict, action_type: Any, name: str, goal: Any, timeout: float
     """
     from rclpy.action import ActionClient
 
-    client = ActionClient(ros['client'], action_type, name)
+    client = _client(ros, action_type, name,
+                     lambda: ActionClient(ros['client'], action_type, name))
     reasons = ros.get('rejections', [])
-    try:
-        assert client.wait_for_server(timeout_sec=DISCOVERY_S), f'{name} not available'
-        seen = len(reasons)
-        fb = (lambda m: feedback.append(m.feedback)) if feedback is not None else None
-        handle = wait_future(client.send_goal_async(goal, feedback_callback=fb), timeout, name)
-        if not handle.accepted:
-            deadline = time.monotonic() + 10.0
-            while len(reasons) <= seen and time.monotonic() < deadline:
-                time.sleep(0.01)
-            return Rejected(reasons[-1] if len(reasons) > seen else '')
-        if cancel_after_accept:
-            handle.cancel_goal_async()
-        return wait_future(handle.get_result_async(), timeout, name)
-    finally:
-        client.destroy()
+    assert client.wait_for_server(timeout_sec=DISCOVERY_S), f'{name} not available'
+    seen = len(reasons)
+    fb = (lambda m: feedback.append(m.feedback)) if feedback is not None else None
+    handle = wait_future(client.send_goal_async(goal, feedback_callback=fb), timeout, name)
+    if not handle.accepted:
+        deadline = time.monotonic() + 10.0
+        while len(reasons) <= seen and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return Rejected(reasons[-1] if len(reasons) > seen else '')
+    if cancel_after_accept:
+        handle.cancel_goal_async()
+    return wait_future(handle.get_result_async(), timeout, name)
 
 
 def wait_for(ros: dict, msg_type: Any, topic: str, predicate: Any = lambda m: True,

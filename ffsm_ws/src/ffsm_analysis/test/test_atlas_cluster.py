@@ -190,8 +190,7 @@ def test_a_node_killed_with_sigkill_mid_atlas_resumes_to_the_uninterrupted_table
         os.killpg(proc.pid, signal.SIGKILL)
         assert proc.wait(30) == -signal.SIGKILL
         before = pq.read_table(cells).num_rows             # stored when it was killed
-        assert 0 < before < 18
-        action.destroy()
+        assert 0 < before < 18          # (the old client is left to its node: see ros_graph)
         # A fresh node on the same store (another namespace: the killed node's graph entries
         # linger until their DDS lease ends, and a node refuses a name in use).
         proc = _start_node(ns + '_2', root)

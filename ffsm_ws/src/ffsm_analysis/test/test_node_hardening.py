@@ -85,19 +85,18 @@ def test_canceled_optimization_terminates_its_workers(ros):
     goal.task.redundancy_resolution = 'kinetic_energy'
     goal.search = [SearchMsg(initial_step=0.005)]
     goal.pso = [PsoSettings(particles=2, generations=1, workers=2, seed=3)]
+    # Not destroyed while the graph spins (a race in rclpy, see ros_graph._client): it goes
+    # with the client node.
     client = ActionClient(ros['client'], OptimizeAction,
                           ros['ns'] + '/optimize_initial_configuration')
-    try:
-        assert client.wait_for_server(timeout_sec=DISCOVERY_S)
-        handle = wait_future(client.send_goal_async(goal), 60, 'goal')
-        assert handle.accepted
-        time.sleep(8.0)               # the workers are up and inside their particles
-        t0 = time.monotonic()
-        handle.cancel_goal_async()
-        res = wait_future(handle.get_result_async(), 120, 'result').result.result
-        latency = time.monotonic() - t0
-    finally:
-        client.destroy()
+    assert client.wait_for_server(timeout_sec=DISCOVERY_S)
+    handle = wait_future(client.send_goal_async(goal), 60, 'goal')
+    assert handle.accepted
+    time.sleep(8.0)               # the workers are up and inside their particles
+    t0 = time.monotonic()
+    handle.cancel_goal_async()
+    res = wait_future(handle.get_result_async(), 120, 'result').result.result
+    latency = time.monotonic() - t0
     assert res.error_code == InitialConfigurationResult.CANCELED and res.canceled
     assert res.generations_done == 0
     # Each particle alone is ~200 runs of 8 001 Python samples (minutes); the answer comes

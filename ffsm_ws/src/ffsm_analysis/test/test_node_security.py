@@ -21,7 +21,7 @@ from ros_graph import Rejected, call, ros_graph, run_action
 
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.nodes import HARD_DEADLINE_S
+from ffsm_analysis.nodes import HARD_DEADLINE_S, UNIQUE_NAME_WAIT_S
 from ffsm_analysis.tracking import TrajectoryTracker
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
@@ -391,10 +391,21 @@ def test_a_second_node_of_the_same_name_refuses_to_start(tmp_path):
            '-r', f'__ns:=/{ns}', '-p', f'scenario:={SCENARIO}', '-p',
            f'output_root:={tmp_path}']
     env = separate_domain_env(3)
-    first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    log = tmp_path / 'first.log'
+    with open(log, 'w') as out:
+        first = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
+    # Discovery on a loaded 2-core machine can take longer than the default 2 s: the second
+    # node watches the graph for 20 s (the operator's knob, FFSM_UNIQUE_NAME_WAIT_S). The first
+    # keeps the default, and the second starts only once the first has logged its start-up and
+    # its own 2 s watch is over (else the first could see the second and give up too).
+    env = {**env, 'FFSM_UNIQUE_NAME_WAIT_S': '20'}
     try:
-        time.sleep(8.0)                   # the first one is up and discovered
-        assert first.poll() is None
+        deadline = time.monotonic() + 120.0
+        while 'joints; output_root' not in log.read_text() and time.monotonic() < deadline:
+            assert first.poll() is None, log.read_text()[-2000:]
+            time.sleep(0.2)
+        time.sleep(UNIQUE_NAME_WAIT_S + 3.0)
+        assert first.poll() is None, log.read_text()[-2000:]
         second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
         assert second.returncode == 1, second.stderr[-2000:]
         assert 'another node with this name' in second.stderr

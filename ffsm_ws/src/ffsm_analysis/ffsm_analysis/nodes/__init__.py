@@ -65,19 +65,35 @@ class ConfigurationError(RuntimeError):
 
 
 UNIQUE_NAME_WAIT_S = 2.0    # discovery time given to another node of the same name
+UNIQUE_NAME_WAIT_ENV = 'FFSM_UNIQUE_NAME_WAIT_S'   # the operator's override (a slow network)
 
 
-def require_unique_name(node: Any, wait: float = UNIQUE_NAME_WAIT_S) -> None:
+def unique_name_wait() -> float:
+    """Seconds of discovery :func:`require_unique_name` waits (``FFSM_UNIQUE_NAME_WAIT_S``)."""
+    import math
+    import os
+
+    raw = os.environ.get(UNIQUE_NAME_WAIT_ENV, '')
+    try:
+        value = float(raw) if raw else UNIQUE_NAME_WAIT_S
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 <= value <= 600.0):
+        raise ConfigurationError(f'{UNIQUE_NAME_WAIT_ENV}: seconds in [0, 600], got {raw!r}')
+    return value
+
+
+def require_unique_name(node: Any, wait: float | None = None) -> None:
     """Refuse to run beside another node of the same fully qualified name (issue #25, N8).
 
     Two nodes named ``/ffsm/analysis`` silently share (or take over) its services: the second
     one gives up instead, with a :class:`ConfigurationError` (one line, exit status 1).  The
-    graph is watched for ``wait`` seconds of discovery.
+    graph is watched for ``wait`` seconds of discovery (None: :func:`unique_name_wait`).
     """
     import time
 
     me = (node.get_namespace(), node.get_name())
-    deadline = time.monotonic() + wait
+    deadline = time.monotonic() + (unique_name_wait() if wait is None else wait)
     while True:
         same = [n for n in node.get_node_names_and_namespaces() if (n[1], n[0]) == me]
         if len(same) > 1:
