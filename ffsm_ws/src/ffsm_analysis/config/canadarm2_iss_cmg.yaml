@@ -3,7 +3,9 @@
 # "Attitude control by wheels"). Angles in radians unless the key ends in _deg; everything SI.
 #
 # Device: the ISS CMG array, 4 double-gimbal CMGs of 4760 N m s (3500 ft lbf s) stored momentum
-# and ~258 N m (190 ft lbf) output torque each, the figures NASA gives for the ISS CMGs. A
+# and ~258 N m (190 ft lbf) output torque each, the figures NASA gives for the ISS CMGs (Boeing's
+# ISS motion-control fact sheet gives 3600 ft lbf s = 4880 N m s per CMG: 2.5 % more; the lower
+# figure is kept, the conservative one). A
 # double-gimbal CMG can point its momentum in any direction: the array's envelope is a sphere of
 # radius 4 x 4760 = 19040 N m s, and the per-axis limits below are the largest cube inside it,
 # 19040 / sqrt(3) = 10993 N m s, and 4 x 258 / sqrt(3) = 596 N m of torque per axis (an upper

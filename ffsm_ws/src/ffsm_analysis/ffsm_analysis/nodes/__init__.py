@@ -27,6 +27,42 @@ def error_message(exc: BaseException | str, limit: int = MAX_MESSAGE) -> str:
             f'{text[-(keep // 4):]}')
 
 
+Fail = Callable[[Any, Any, int, str], None]     # (node, response, error code, message)
+
+
+def error_boundary(service: str, fail: Fail) -> Callable[[Callable], Callable]:
+    """The one error boundary of a service callback ``(self, request, response)``.
+
+    Any exception becomes an error code (``node._report``: INVALID_REQUEST for bad input,
+    INTERNAL_ERROR logged with its traceback) and a capped message naming the field, which
+    ``fail(node, response, code, message)`` writes into the response; the node keeps serving.
+    """
+    import functools
+
+    def wrap(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def handler(self: Any, request: Any, response: Any) -> Any:
+            try:
+                return fn(self, request, response)
+            except Exception as exc:  # noqa: BLE001 - a request never takes the node down
+                fail(self, response, self._report(exc, service), error_message(exc))
+                return response
+        return handler
+    return wrap
+
+
+def in_response(_node: Any, response: Any, code: int, message: str) -> None:
+    """Errors of a response with its own ``error_code`` / ``error_msg``."""
+    response.error_code, response.error_msg = code, message
+
+
+def in_result(msg_type: Any) -> Fail:
+    """Errors of a response whose ``result`` message carries them (MlccResult, ...)."""
+    def fail(node: Any, response: Any, code: int, message: str) -> None:
+        response.result = node._warn(msg_type(error_code=code, error_msg=message))
+    return fail
+
+
 class Deadline:
     """``cancel()`` callable of one request: True once ``seconds`` passed or ``stop`` is set.
 

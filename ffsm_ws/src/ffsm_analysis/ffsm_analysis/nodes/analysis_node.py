@@ -87,7 +87,16 @@ from ..sweeps import configuration_sweep
 from ..time_optimal import time_optimal_timing
 from ..tracking import RunCanceled, TrajectoryTracker
 from ..trajectory_optimization import optimize_trajectory
-from . import ConfigurationError, Deadline, error_message, freeze_parameters, spin
+from . import (
+    ConfigurationError,
+    Deadline,
+    error_boundary,
+    error_message,
+    freeze_parameters,
+    in_response,
+    in_result,
+    spin,
+)
 from . import conversions as cv
 from . import trajectory_goal as tg
 
@@ -277,91 +286,86 @@ class AnalysisNode(Node):
         payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
         return task, payload, TrajectoryTracker(sc.system, task, limits)
 
+    @error_boundary('evaluate_mlcc', in_result(MlccResult))
     def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
                        response: EvaluateMlcc.Response) -> EvaluateMlcc.Response:
         sc = self.compute_scenario
         t0 = time.perf_counter()
+        task, payload, tracker = self._problem(request)
+        search = cv.search_from_msgs(request.search, sc, self.bounds)
+        payload.check_up_to(search.lambda_upper)
+        self.bounds.effort(capacity_runs(search.initial_step, search.max_refinements,
+                                         search.lambda_upper, len(tracker.families)),
+                           tracker.path.samples, kernel.tracker_cost_path(tracker),
+                           'evaluate_mlcc', 'max_service_seconds')
+        deadline = self._deadline()
         try:
-            task, payload, tracker = self._problem(request)
-            search = cv.search_from_msgs(request.search, sc, self.bounds)
-            payload.check_up_to(search.lambda_upper)
-            self.bounds.effort(capacity_runs(search.initial_step, search.max_refinements,
-                                             search.lambda_upper, len(tracker.families)),
-                               tracker.path.samples, kernel.tracker_cost_path(tracker),
-                               'evaluate_mlcc', 'max_service_seconds')
-            deadline = self._deadline()
-            try:
-                res = evaluate_capacity(tracker, payload, search, self.near_singular, deadline)
-            except RunCanceled as exc:
-                raise RunCanceled(deadline.message()) from exc
-            publish_motion = bool(self.get_parameter('publish_motion_in_result').value)
-            msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
-                                 include_motion=request.include_motion or publish_motion)
-            msg.compute_time = cv.sec_to_duration(time.perf_counter() - t0)
-            self._warn(msg)
-            self.result_pub.publish(msg)
-            if not request.include_motion:
-                msg.motion = type(msg.motion)()
-            response.result = msg
-            self.get_logger().info(
-                f'MLCC: {msg.summary}; {res.evaluations} evaluations, '
-                f'{time.perf_counter() - t0:.2f} s')
-        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
-            response.result = self._warn(MlccResult(
-                error_code=self._report(exc, 'evaluate_mlcc'), error_msg=error_message(exc)))
+            res = evaluate_capacity(tracker, payload, search, self.near_singular, deadline)
+        except RunCanceled as exc:
+            raise RunCanceled(deadline.message()) from exc
+        publish_motion = bool(self.get_parameter('publish_motion_in_result').value)
+        msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
+                             include_motion=request.include_motion or publish_motion)
+        msg.compute_time = cv.sec_to_duration(time.perf_counter() - t0)
+        self._warn(msg)
+        self.result_pub.publish(msg)
+        if not request.include_motion:
+            msg.motion = type(msg.motion)()
+        response.result = msg
+        self.get_logger().info(
+            f'MLCC: {msg.summary}; {res.evaluations} evaluations, '
+            f'{time.perf_counter() - t0:.2f} s')
         return response
 
+    @error_boundary('capacity_vs_duration', in_response)
     def _capacity_vs_duration(self, request: CapacityVsDuration.Request,
                               response: CapacityVsDuration.Response
                               ) -> CapacityVsDuration.Response:
         """Payload vs duration (``duration.py``), priced and bounded like evaluate_mlcc."""
         sc = self.compute_scenario
+        response.warnings = list(sc.warnings)     # on the error path too
+        task, payload, tracker = self._problem(request)
+        search = cv.search_from_msgs(request.search, sc, self.bounds)
+        payload.check_up_to(search.lambda_upper)
+        durations = cv.durations_from_msg(request.durations, task.dt, self.bounds)
+        per_run = capacity_runs(search.initial_step, search.max_refinements,
+                                search.lambda_upper, len(tracker.families))
+        runs = sum(per_run * (int(round(d / task.dt)) + 1) for d in durations)
+        lam = float(request.payload_lambda)
+        lo, hi = float(request.min_duration), float(request.max_duration)
+        if lam:
+            cv.payload_coefficient(lam, payload, self.bounds, positive=True)
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
+                raise cv.RequestError('min_duration, max_duration: need 0 < min_duration '
+                                      f'< max_duration s, got {lo:g}, {hi:g}')
+            self.bounds.samples(hi, task.dt)
+            steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
+            runs += steps * (int(round(hi / task.dt)) + 1)
+        self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
+                           'capacity_vs_duration', 'max_service_seconds')
+        deadline = self._deadline()
         try:
-            task, payload, tracker = self._problem(request)
-            search = cv.search_from_msgs(request.search, sc, self.bounds)
-            payload.check_up_to(search.lambda_upper)
-            durations = cv.durations_from_msg(request.durations, task.dt, self.bounds)
-            per_run = capacity_runs(search.initial_step, search.max_refinements,
-                                    search.lambda_upper, len(tracker.families))
-            runs = sum(per_run * (int(round(d / task.dt)) + 1) for d in durations)
-            lam = float(request.payload_lambda)
-            lo, hi = float(request.min_duration), float(request.max_duration)
-            if lam:
-                cv.payload_coefficient(lam, payload, self.bounds, positive=True)
-                if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
-                    raise cv.RequestError('min_duration, max_duration: need 0 < min_duration '
-                                          f'< max_duration s, got {lo:g}, {hi:g}')
-                self.bounds.samples(hi, task.dt)
-                steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
-                runs += steps * (int(round(hi / task.dt)) + 1)
-            self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
-                               'capacity_vs_duration', 'max_service_seconds')
-            deadline = self._deadline()
-            try:
-                points = capacity_vs_duration(sc.system, task, tracker.limits, payload,
-                                              durations, search, self.near_singular, deadline)
-                shortest = (minimum_duration(sc.system, task, tracker.limits, payload, lam, lo,
-                                             hi, deadline) if lam else None)
-            except RunCanceled as exc:
-                raise RunCanceled(deadline.message()) from exc
-            for p in points:
-                msg = cv.mlcc_to_msg(p.result, time_scaled(task, p.duration), payload,
-                                     sc.system.joint_names, include_motion=False)
-                response.capacities.append(DurationCapacity(duration=p.duration,
-                                                            result=self._warn(msg)))
-            if shortest is not None:
-                response.minimum_duration = float(shortest.duration or 0.0)
-                response.minimum_duration_runs = int(shortest.evaluations)
-                if shortest.binding is not None:
-                    response.minimum_duration_binding = cv.binding_to_msg(
-                        Binding.of(shortest.binding), sc.system.joint_names)
-            response.error_code = response.NONE
-        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
-            response.error_code = self._report(exc, 'capacity_vs_duration')
-            response.error_msg = error_message(exc)
-        response.warnings = list(sc.warnings)
+            points = capacity_vs_duration(sc.system, task, tracker.limits, payload,
+                                          durations, search, self.near_singular, deadline)
+            shortest = (minimum_duration(sc.system, task, tracker.limits, payload, lam, lo,
+                                         hi, deadline) if lam else None)
+        except RunCanceled as exc:
+            raise RunCanceled(deadline.message()) from exc
+        for p in points:
+            msg = cv.mlcc_to_msg(p.result, time_scaled(task, p.duration), payload,
+                                 sc.system.joint_names, include_motion=False)
+            response.capacities.append(DurationCapacity(duration=p.duration,
+                                                        result=self._warn(msg)))
+        if shortest is not None:
+            response.minimum_duration = float(shortest.duration or 0.0)
+            response.minimum_duration_runs = int(shortest.evaluations)
+            if shortest.binding is not None:
+                response.minimum_duration_binding = cv.binding_to_msg(
+                    Binding.of(shortest.binding), sc.system.joint_names)
+        response.error_code = response.NONE
         return response
 
+    @error_boundary('time_optimal_timing', in_response)
     def _time_optimal_timing(self, request: TimeOptimalTiming.Request,
                              response: TimeOptimalTiming.Response) -> TimeOptimalTiming.Response:
         """Time-optimal timing (``time_optimal.py``, TOPP-RA) of the task's path at one payload.
@@ -370,134 +374,119 @@ class AnalysisNode(Node):
         ``max_task_samples``) and the optional uniform-scaling bisection.
         """
         sc = self.compute_scenario
+        response.warnings = list(sc.warnings)     # on the error path too
+        task, payload, tracker = self._problem(request)
+        lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
+        settings = cv.time_optimal_settings(request, tracker.path.samples, self.bounds)
+        lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
+        runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
+        if lo or hi:
+            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
+                raise cv.RequestError('uniform_min_duration, uniform_max_duration: need 0 < '
+                                      f'uniform_min_duration < uniform_max_duration s, got '
+                                      f'{lo:g}, {hi:g}')
+            self.bounds.samples(hi, task.dt)
+            steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
+            runs += steps * (int(round(hi / task.dt)) + 1)
+        self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
+                           'time_optimal_timing', 'max_service_seconds')
+        deadline = self._deadline()
         try:
-            task, payload, tracker = self._problem(request)
-            lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
-            settings = cv.time_optimal_settings(request, tracker.path.samples, self.bounds)
-            lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
-            runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
-            if lo or hi:
-                if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
-                    raise cv.RequestError('uniform_min_duration, uniform_max_duration: need 0 < '
-                                          f'uniform_min_duration < uniform_max_duration s, got '
-                                          f'{lo:g}, {hi:g}')
-                self.bounds.samples(hi, task.dt)
-                steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
-                runs += steps * (int(round(hi / task.dt)) + 1)
-            self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
-                               'time_optimal_timing', 'max_service_seconds')
-            deadline = self._deadline()
-            try:
-                res = time_optimal_timing(sc.system, task, tracker.limits, payload, lam,
-                                          settings, deadline)
-                shortest = (minimum_duration(sc.system, task, tracker.limits, payload, lam, lo,
-                                             hi, deadline) if lo or hi else None)
-            except RunCanceled as exc:
-                raise RunCanceled(deadline.message()) from exc
-            names = sc.system.joint_names
-            response.feasible, response.reason = bool(res.feasible), res.reason
-            response.safety, response.attempts = float(res.safety), int(res.attempts)
-            if res.trajectory is not None:
-                response.ee_trajectory = cv.trajectory_to_msg(res.trajectory,
-                                                              sc.system.ee_frame_name)
-                response.duration = float(res.duration)
-                response.topp_duration = float(res.topp_duration)
-            run = res.check if res.check is not None else res.reference
-            response.check = self._warn(cv.feasibility_to_msg(run, lam, payload, names,
-                                                              request.include_motion))
-            if res.violation is not None:
-                response.check.first_violation = cv.binding_to_msg(Binding.of(res.violation),
-                                                                   names)
-            if shortest is not None:
-                response.uniform_duration = float(shortest.duration or 0.0)
-                if shortest.binding is not None:
-                    response.uniform_binding = cv.binding_to_msg(Binding.of(shortest.binding),
-                                                                 names)
-            response.error_code = response.NONE
-            self.get_logger().info(
-                f'time_optimal_timing: lambda {lam:g}: '
-                + (f'{res.duration:.6g} s' if res.duration else f'none ({res.reason})'))
-        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
-            response.error_code = self._report(exc, 'time_optimal_timing')
-            response.error_msg = error_message(exc)
-        response.warnings = list(sc.warnings)
+            res = time_optimal_timing(sc.system, task, tracker.limits, payload, lam,
+                                      settings, deadline)
+            shortest = (minimum_duration(sc.system, task, tracker.limits, payload, lam, lo,
+                                         hi, deadline) if lo or hi else None)
+        except RunCanceled as exc:
+            raise RunCanceled(deadline.message()) from exc
+        names = sc.system.joint_names
+        response.feasible, response.reason = bool(res.feasible), res.reason
+        response.safety, response.attempts = float(res.safety), int(res.attempts)
+        if res.trajectory is not None:
+            response.ee_trajectory = cv.trajectory_to_msg(res.trajectory,
+                                                          sc.system.ee_frame_name)
+            response.duration = float(res.duration)
+            response.topp_duration = float(res.topp_duration)
+        run = res.check if res.check is not None else res.reference
+        response.check = self._warn(cv.feasibility_to_msg(run, lam, payload, names,
+                                                          request.include_motion))
+        if res.violation is not None:
+            response.check.first_violation = cv.binding_to_msg(Binding.of(res.violation),
+                                                               names)
+        if shortest is not None:
+            response.uniform_duration = float(shortest.duration or 0.0)
+            if shortest.binding is not None:
+                response.uniform_binding = cv.binding_to_msg(Binding.of(shortest.binding),
+                                                             names)
+        response.error_code = response.NONE
+        self.get_logger().info(
+            f'time_optimal_timing: lambda {lam:g}: '
+            + (f'{res.duration:.6g} s' if res.duration else f'none ({res.reason})'))
         return response
 
+    @error_boundary('check_payload_feasibility', in_result(FeasibilityResult))
     def _check_feasibility(self, request: CheckPayloadFeasibility.Request,
                            response: CheckPayloadFeasibility.Response
                            ) -> CheckPayloadFeasibility.Response:
         sc = self.compute_scenario
+        _, payload, tracker = self._problem(request)
+        if not np.isfinite(request.payload_mass) or request.payload_mass < 0.0:
+            raise cv.RequestError('payload_mass: must be finite and >= 0 kg')
+        if request.payload_mass > 0.0:
+            if payload.mass <= 0.0:
+                raise cv.RequestError('payload_mass: the nominal payload mass is zero')
+            lam = cv.payload_coefficient(
+                request.payload_mass / payload.mass, payload, self.bounds,
+                f'payload_mass: {request.payload_mass:g} kg / nominal {payload.mass:g} kg '
+                '= lambda')
+        else:
+            lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
+        self.bounds.effort(1, tracker.path.samples, kernel.tracker_cost_path(tracker),
+                           'check_payload_feasibility', 'max_service_seconds')
+        deadline = self._deadline()
         try:
-            _, payload, tracker = self._problem(request)
-            if not np.isfinite(request.payload_mass) or request.payload_mass < 0.0:
-                raise cv.RequestError('payload_mass: must be finite and >= 0 kg')
-            if request.payload_mass > 0.0:
-                if payload.mass <= 0.0:
-                    raise cv.RequestError('payload_mass: the nominal payload mass is zero')
-                lam = cv.payload_coefficient(
-                    request.payload_mass / payload.mass, payload, self.bounds,
-                    f'payload_mass: {request.payload_mass:g} kg / nominal {payload.mass:g} kg '
-                    '= lambda')
-            else:
-                lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
-            self.bounds.effort(1, tracker.path.samples, kernel.tracker_cost_path(tracker),
-                               'check_payload_feasibility', 'max_service_seconds')
-            deadline = self._deadline()
-            try:
-                res = check_feasibility(tracker, payload, lam, deadline)
-            except RunCanceled as exc:
-                raise RunCanceled(deadline.message()) from exc
-            response.result = self._warn(cv.feasibility_to_msg(
-                res, lam, payload, sc.system.joint_names, request.include_motion))
-        except Exception as exc:  # noqa: BLE001
-            response.result = self._warn(FeasibilityResult(
-                error_code=self._report(exc, 'check_payload_feasibility'),
-                error_msg=error_message(exc)))
+            res = check_feasibility(tracker, payload, lam, deadline)
+        except RunCanceled as exc:
+            raise RunCanceled(deadline.message()) from exc
+        response.result = self._warn(cv.feasibility_to_msg(
+            res, lam, payload, sc.system.joint_names, request.include_motion))
         return response
 
+    @error_boundary('solve_initial_configuration', in_response)
     def _solve_ik(self, request: SolveInitialConfiguration.Request,
                   response: SolveInitialConfiguration.Response
                   ) -> SolveInitialConfiguration.Response:
         sc = self.ik_scenario
-        try:
-            bp = cv._optional(request.base_pose, 'base_pose')
-            base = cv.pose_to_se3(bp, 'base_pose') if bp else sc.base_pose_ini
-            ep = cv._optional(request.ee_pose, 'ee_pose')
-            target = cv.pose_to_se3(ep, 'ee_pose') if ep else sc.ee_pose_ini
-            seed = (cv.check_joint_values(cv._finite_list(request.q_seed, 'q_seed', sc.system.n),
-                                          sc.system.q_min, sc.system.q_max, 'q_seed',
-                                          sc.system.joint_names)
-                    if len(request.q_seed)
-                    else sc.configuration(sc.task_defaults.get('default_configuration', 'A')))
-            tol = request.tolerance or float(sc.ik.get('tolerance', 1e-3))
-            if not (np.isfinite(tol) and tol > 0):
-                raise cv.RequestError('tolerance: must be > 0')
-            self.bounds.floor(tol, 'tolerance', 'min_ik_tolerance')
-            iters = int(request.max_iterations or sc.ik.get('max_iterations', 100))
-            self.bounds.count(iters, 'max_iterations', 'max_ik_iterations')
-            res = solve_initial_configuration(sc.system, target, seed, base, tol, iters)
-            response.success = bool(res.success)
-            response.q_ini = res.q.tolist() if res.success else []
-            response.iterations = int(res.iterations)
-            response.residual_position = float(res.residual_position)
-            response.residual_orientation = float(res.residual_orientation)
-            response.error_code = response.NONE if res.success else response.IK_FAILED
-            response.error_msg = '' if res.success else res.message
-        except Exception as exc:  # noqa: BLE001
-            response.success = False
-            response.error_code = self._report(exc, 'solve_initial_configuration')
-            response.error_msg = error_message(exc)
+        bp = cv._optional(request.base_pose, 'base_pose')
+        base = cv.pose_to_se3(bp, 'base_pose') if bp else sc.base_pose_ini
+        ep = cv._optional(request.ee_pose, 'ee_pose')
+        target = cv.pose_to_se3(ep, 'ee_pose') if ep else sc.ee_pose_ini
+        seed = (cv.check_joint_values(cv._finite_list(request.q_seed, 'q_seed', sc.system.n),
+                                      sc.system.q_min, sc.system.q_max, 'q_seed',
+                                      sc.system.joint_names)
+                if len(request.q_seed)
+                else sc.configuration(sc.task_defaults.get('default_configuration', 'A')))
+        tol = request.tolerance or float(sc.ik.get('tolerance', 1e-3))
+        if not (np.isfinite(tol) and tol > 0):
+            raise cv.RequestError('tolerance: must be > 0')
+        self.bounds.floor(tol, 'tolerance', 'min_ik_tolerance')
+        iters = int(request.max_iterations or sc.ik.get('max_iterations', 100))
+        self.bounds.count(iters, 'max_iterations', 'max_ik_iterations')
+        res = solve_initial_configuration(sc.system, target, seed, base, tol, iters)
+        response.success = bool(res.success)
+        response.q_ini = res.q.tolist() if res.success else []
+        response.iterations = int(res.iterations)
+        response.residual_position = float(res.residual_position)
+        response.residual_orientation = float(res.residual_orientation)
+        response.error_code = response.NONE if res.success else response.IK_FAILED
+        response.error_msg = '' if res.success else res.message
         return response
 
+    @error_boundary('describe_robot', in_response)
     def _describe(self, request: DescribeRobot.Request,
                   response: DescribeRobot.Response) -> DescribeRobot.Response:
         sc = self.ik_scenario
-        try:
-            cv.describe_to_response(describe_robot(sc, **cv.describe_request(request, sc)),
-                                    response)
-        except Exception as exc:  # noqa: BLE001
-            response.error_code = self._report(exc, 'describe_robot')
-            response.error_msg = str(exc)
+        cv.describe_to_response(describe_robot(sc, **cv.describe_request(request, sc)),
+                                response)
         return response
 
     # --- initial-configuration optimization (Section 4) --------------------------------------
@@ -663,14 +652,9 @@ class AnalysisNode(Node):
     # --- load-carrying capacity sweeps (Section 5, Figures 10-11) ----------------------------
     def _sweep_execute(self, goal_handle: Any) -> AnalyzeCapacity.Result:
         """N random IK configurations, each with its MLCC and constraint curves."""
-        result = self._warn(AnalyzeCapacity.Result())
-        if not self._opt_lock.acquire(blocking=False):
-            result.error_code = AnalyzeCapacity.Result.BUSY
-            result.error_msg = 'another analysis job (sweep or optimization) is running'
-            goal_handle.abort()
-            return result
         t0 = time.perf_counter()
-        try:
+
+        def run(result: AnalyzeCapacity.Result) -> bool:
             goal = goal_handle.request
             overrides, n, points = self._check_sweep(goal)
             target = output_target(self.output_root, str(goal.output_dir), 'output_dir')
@@ -698,16 +682,9 @@ class AnalysisNode(Node):
             if r.canceled:
                 result.error_code = AnalyzeCapacity.Result.CANCELED
                 result.error_msg = canceled.message()
-                goal_handle.canceled()
-            else:
-                goal_handle.succeed()
-        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
-            result.error_code = self._report(exc, 'analyze_capacity')
-            result.error_msg = error_message(exc)
-            goal_handle.abort()
-        finally:
-            self._opt_lock.release()
-        return result
+            return bool(r.canceled)
+
+        return self._job(goal_handle, AnalyzeCapacity.Result(), 'analyze_capacity', run)
 
     # --- capacity atlas (issue #24): goals x orientations x configurations ----------------------
     def _check_atlas(self, goal: Any) -> tuple[AtlasSpec, int]:
@@ -750,14 +727,9 @@ class AnalysisNode(Node):
 
     def _atlas_execute(self, goal_handle: Any) -> ComputeAtlas.Result:
         """Compute or resume an atlas into ``output_root/output_name`` (Parquet chunks)."""
-        result = self._warn(ComputeAtlas.Result())
-        if not self._opt_lock.acquire(blocking=False):
-            result.error_code = ComputeAtlas.Result.BUSY
-            result.error_msg = 'another analysis job (atlas, sweep or optimization) is running'
-            goal_handle.abort()
-            return result
         t0 = time.perf_counter()
-        try:
+
+        def run(result: ComputeAtlas.Result) -> bool:
             goal = goal_handle.request
             spec, _ = self._check_atlas(goal)
             target = output_target(self.output_root, str(goal.output_name), 'output_name')
@@ -795,19 +767,9 @@ class AnalysisNode(Node):
                 result.error_code = ComputeAtlas.Result.CANCELED
                 result.error_msg = (f'{canceled.message()}; {r.cells_done} of {r.n_cells} cells '
                                     'stored (resume: true finishes it)')
-                if goal_handle.is_cancel_requested:
-                    goal_handle.canceled()
-                else:                                   # the deadline or a shutdown
-                    goal_handle.abort()
-            else:
-                goal_handle.succeed()
-        except Exception as exc:  # noqa: BLE001 - a request never takes the node down
-            result.error_code = self._report(exc, 'compute_atlas')
-            result.error_msg = error_message(exc)
-            goal_handle.abort()
-        finally:
-            self._opt_lock.release()
-        return result
+            return bool(r.canceled)
+
+        return self._job(goal_handle, ComputeAtlas.Result(), 'compute_atlas', run)
 
 
     # --- maximum-payload trajectory between two poses (issue #21) ----------------------------
@@ -825,14 +787,9 @@ class AnalysisNode(Node):
 
     def _trajectory_execute(self, goal_handle: Any) -> OptimizeTrajectory.Result:
         """CMA-ES / PSO over free paths, each candidate scored by the MLCC search."""
-        result = self._warn(OptimizeTrajectory.Result())
-        if not self._opt_lock.acquire(blocking=False):
-            result.error_code = result.BUSY
-            result.error_msg = 'another analysis job (sweep or optimization) is running'
-            goal_handle.abort()
-            return result
         t0 = time.perf_counter()
-        try:
+
+        def run(result: OptimizeTrajectory.Result) -> bool:
             sc = self.compute_scenario
             g = self._check_trajectory(goal_handle.request)
             canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
@@ -881,18 +838,37 @@ class AnalysisNode(Node):
             if res.canceled:
                 result.error_code = result.CANCELED
                 result.error_msg = f'{canceled.message()}; the fields hold the best so far'
-                if goal_handle.is_cancel_requested:
-                    goal_handle.canceled()
-                else:                           # deadline or shutdown: not a client's cancel
-                    goal_handle.abort()
-            else:
-                goal_handle.succeed()
-        except Exception as exc:  # noqa: BLE001 - a goal never takes the node down
-            result.error_code = self._report(exc, 'optimize_trajectory')
-            result.error_msg = error_message(exc)
+            return bool(res.canceled)
+
+        return self._job(goal_handle, OptimizeTrajectory.Result(), 'optimize_trajectory', run)
+
+    def _job(self, goal_handle: Any, result: Any, what: str, run: Any) -> Any:
+        """One analysis job at a time (BUSY otherwise), behind one error boundary.
+
+        ``run(result)`` fills ``result`` and returns whether the job stopped early; the goal
+        then ends canceled (the client's cancel) or aborted (the deadline, a shutdown, an error:
+        not a client's cancel), else succeeded.
+        """
+        self._warn(result)
+        if not self._opt_lock.acquire(blocking=False):
+            result.error_code = result.BUSY
+            result.error_msg = 'another analysis job (atlas, sweep or optimization) is running'
             goal_handle.abort()
+            return result
+        try:
+            stopped = run(result)
+        except Exception as exc:  # noqa: BLE001 - a goal never takes the node down
+            result.error_code = self._report(exc, what)
+            result.error_msg = error_message(exc)
+            stopped = None
         finally:
             self._opt_lock.release()
+        if stopped is None or (stopped and not goal_handle.is_cancel_requested):
+            goal_handle.abort()
+        elif stopped:
+            goal_handle.canceled()
+        else:
+            goal_handle.succeed()
         return result
 
     def _warn(self, msg: Any) -> Any:
