@@ -302,10 +302,12 @@ def test_busy_node_stops_on_signal_and_its_workers_die(tmp_path, sig):
     import rclpy
 
     ns = f'ffsm_sig_{sig.name.lower()}'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'ffsm_analysis.nodes.analysis_node', '--ros-args',
-         '-r', f'__ns:=/{ns}', '-p', f'scenario:={SCENARIO}', '-p', f'output_root:={tmp_path}'],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tmp_path / 'node.log'            # on a failure: the node's log and stacks say why
+    with open(log, 'w') as out:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'ffsm_analysis.nodes.analysis_node', '--ros-args',
+             '-r', f'__ns:=/{ns}', '-p', f'scenario:={SCENARIO}', '-p',
+             f'output_root:={tmp_path}'], stdout=out, stderr=subprocess.STDOUT)
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     client = rclpy.create_node('ffsm_sig_client', context=ctx)
@@ -334,8 +336,12 @@ def test_busy_node_stops_on_signal_and_its_workers_die(tmp_path, sig):
         proc.send_signal(sig)
         # It ends: without the shutdown path this hangs for good.  The bound leaves a loaded
         # machine (three parallel jobs on 2 cores) 20 s over the node's own hard deadline.
-        proc.wait(timeout=HARD_DEADLINE_S + 40.0)
-        assert time.monotonic() - t0 < HARD_DEADLINE_S + 20.0
+        try:
+            proc.wait(timeout=HARD_DEADLINE_S + 40.0)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'the node outlived {sig.name} by 40 s; its log:\n'
+                        f'{log.read_text(errors="replace")[-6000:]}')
+        assert time.monotonic() - t0 < HARD_DEADLINE_S + 20.0, log.read_text()[-4000:]
         deadline = time.monotonic() + 30
         while not all(_gone(w) for w in workers) and time.monotonic() < deadline:
             time.sleep(0.1)

@@ -10,6 +10,7 @@ GRACE_S = 3.0
 # From the first SIGINT/SIGTERM on, the process ends within this many seconds whatever its
 # threads do (a graceful shutdown takes at most about GRACE_S after the spin returns).
 HARD_DEADLINE_S = 2.0 * GRACE_S + 1.0
+BACKSTOP_S = 5.0            # faulthandler's exit this long after the hard deadline
 
 
 def error_message(exc: BaseException | str, limit: int = MAX_MESSAGE) -> str:
@@ -198,10 +199,19 @@ def arm_hard_deadline() -> None:
     signal.set_wakeup_fd(w, warn_on_full_buffer=False)
 
     def watch() -> None:
+        import faulthandler
+
         os.read(r, 1)
         timer = threading.Timer(HARD_DEADLINE_S, lambda: os._exit(0))
         timer.daemon = True
         timer.start()
+        # A backstop that needs no GIL: faulthandler's C watchdog thread prints every thread's
+        # stack to stderr and _exits (status 1) should even that timer never run (a callback
+        # holding the GIL in a C call); the stacks say where it was.
+        try:
+            faulthandler.dump_traceback_later(HARD_DEADLINE_S + BACKSTOP_S, exit=True)
+        except (RuntimeError, ValueError, OSError):    # no usable stderr: the timer alone
+            pass
 
     threading.Thread(target=watch, name='ffsm-signal-deadline', daemon=True).start()
 
