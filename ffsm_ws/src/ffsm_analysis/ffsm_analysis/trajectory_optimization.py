@@ -301,6 +301,63 @@ def _cma_search(dim: int, st: TrajectorySearch, mapper: Callable[[list], list],
             break
 
 
+@dataclass
+class _Scoreboard:
+    """Scores generations on an executor; keeps the best candidate (first of equals wins).
+
+    Which of equals wins does not depend on the engine: results come back in item order.
+    """
+
+    fit: CandidateFitness
+    executor: Executor
+    cancel: Callable[[], bool] | None
+    x: np.ndarray
+    f: float = math.inf
+    evals: int = 0
+    runs: int = 0
+    history: list[float] = field(default_factory=list)
+
+    def score(self, xs: list) -> list[float]:
+        xs = [np.clip(np.asarray(x, dtype=float), -1.0, 1.0) for x in xs]
+        scores = self.executor.map(self.fit, xs, self.cancel)
+        for x, sc in zip(xs, scores, strict=True):
+            self.evals += 1
+            self.runs += sc.runs
+            if sc.fitness < self.f:
+                self.f, self.x = sc.fitness, x.copy()
+        return [sc.fitness for sc in scores]
+
+    @property
+    def lam(self) -> float:
+        """Best lambda_max so far (0 while every candidate was incompetent)."""
+        return max(-self.f, 0.0) if math.isfinite(self.f) else 0.0
+
+
+def _search(board: _Scoreboard, space: PathSpace, st: TrajectorySearch,
+            after_generation: Callable[[float], bool]) -> bool:
+    """Straight line first, then CMA-ES or PSO; True when canceled."""
+    dim = space.dimension
+    try:
+        # The straight line at the shortest duration is scored first: the result is never
+        # worse than it (ties keep it), and CMA-ES starts its mean there.
+        straight_x = np.zeros(dim)
+        if space.free_duration:
+            straight_x[-1] = -1.0
+        board.score([straight_x])
+        if st.method == 'cma':
+            _cma_search(dim, st, board.score, after_generation)
+        else:
+            pop = int(st.population) or 10
+            gens = max(1, (st.budget - 1) // pop)     # whole generations after the straight line
+            ps = PsoSettings(particles=pop, generations=gens, seed=int(st.seed))
+            particle_swarm(board.fit, -np.ones(dim), np.ones(dim), ps,
+                           map_fn=lambda _fn, xs: board.score(xs),
+                           callback=lambda *_a: after_generation(0.0))
+    except EvaluationCanceled:
+        return True
+    return False
+
+
 def optimize_trajectory(problem: Any, q_ini: np.ndarray, space: PathSpace, payload: Any,
                         search: SearchSettings | None = None,
                         settings: TrajectorySearch | None = None,
@@ -321,62 +378,25 @@ def optimize_trajectory(problem: Any, q_ini: np.ndarray, space: PathSpace, paylo
     space = space.validated()
     search = (search or SearchSettings()).validated()
     fit = CandidateFitness(problem, np.array(q_ini, dtype=float), space, payload, search)
-    ex = executor or SerialExecutor()
-    dim = space.dimension
-    best: dict[str, Any] = {'f': math.inf, 'x': np.zeros(dim), 'evals': 0, 'runs': 0}
-    history: list[float] = []
-    canceled = False
-
-    def mapper(xs: list) -> list[float]:
-        xs = [np.clip(np.asarray(x, dtype=float), -1.0, 1.0) for x in xs]
-        scores = ex.map(fit, xs, cancel)
-        for x, sc in zip(xs, scores, strict=True):
-            best['evals'] += 1
-            best['runs'] += sc.runs
-            if sc.fitness < best['f']:       # first of equals wins: order-independent of engine
-                best['f'], best['x'] = sc.fitness, x.copy()
-        return [sc.fitness for sc in scores]
-
-    def lam_best() -> float:
-        return max(-best['f'], 0.0) if math.isfinite(best['f']) else 0.0
+    board = _Scoreboard(fit, executor or SerialExecutor(), cancel, np.zeros(space.dimension))
 
     def after_generation(_f: float) -> bool:
-        history.append(lam_best())
-        stop = callback(best['evals'], lam_best(), time.perf_counter() - t0) if callback \
+        board.history.append(board.lam)
+        return bool(callback(board.evals, board.lam, time.perf_counter() - t0)) if callback \
             else False
-        return bool(stop)
 
-    try:
-        # The straight line at the shortest duration is scored first: the result is never
-        # worse than it (ties keep it), and CMA-ES starts its mean there.
-        straight_x = np.zeros(dim)
-        if space.free_duration:
-            straight_x[-1] = -1.0
-        mapper([straight_x])
-        if st.method == 'cma':
-            _cma_search(dim, st, mapper, after_generation)
-        else:
-            pop = int(st.population) or 10
-            gens = max(1, (st.budget - 1) // pop)     # whole generations after the straight line
-            ps = PsoSettings(particles=pop, generations=gens, seed=int(st.seed))
-            particle_swarm(fit, -np.ones(dim), np.ones(dim), ps,
-                           map_fn=lambda _fn, xs: mapper(xs),
-                           callback=lambda *_a: after_generation(0.0))
-    except EvaluationCanceled:
-        canceled = True
-
-    x = best['x']
-    traj = space.trajectory(x)
+    canceled = _search(board, space, st, after_generation)
+    traj = space.trajectory(board.x)
     duration = traj.duration
-    mlcc = evaluate_capacity(fit.tracker(traj), payload, search, near_singular)
-    straight = evaluate_capacity(_straight_tracker(fit, space, None), payload, search,
-                                 near_singular)
-    same = evaluate_capacity(_straight_tracker(fit, space, duration), payload, search,
-                             near_singular)
+
+    def capacity(tracker: TrajectoryTracker) -> MlccResult:
+        return evaluate_capacity(tracker, payload, search, near_singular)
     return TrajectoryOptimizationResult(
-        trajectory=traj, x_best=x, duration=duration, mlcc=mlcc, straight=straight,
-        straight_same_duration=same, evaluations=best['evals'], tracking_runs=best['runs'],
-        history=history, wall_time=time.perf_counter() - t0, canceled=canceled, settings=st)
+        trajectory=traj, x_best=board.x, duration=duration, mlcc=capacity(fit.tracker(traj)),
+        straight=capacity(_straight_tracker(fit, space, None)),
+        straight_same_duration=capacity(_straight_tracker(fit, space, duration)),
+        evaluations=board.evals, tracking_runs=board.runs, history=board.history,
+        wall_time=time.perf_counter() - t0, canceled=canceled, settings=st)
 
 
 def _straight_tracker(fit: CandidateFitness, space: PathSpace, duration: float | None

@@ -84,3 +84,52 @@ def test_no_import_circles():
     graph.add_import(importer='ffsm_analysis.mlcc', imported='ffsm_analysis.tracking')
     graph.add_import(importer='ffsm_analysis.tracking', imported='ffsm_analysis.mlcc')
     assert ['ffsm_analysis.mlcc', 'ffsm_analysis.tracking'] in _cycles(graph, modules)
+
+
+# Functions over MAX_FUNCTION_LINES (issue #23, item 5): the ones that were longer when the
+# check came in, at their length then.  They may shrink (then lower or drop the entry), never
+# grow; a new long function fails.  Splitting these (``TrajectoryTracker.simulate``, the Python
+# loop of Eqs. 10-13, first) is open work of issue #23.
+MAX_FUNCTION_LINES = 60
+LONG_FUNCTIONS = {
+    ('atlas.py', 'run_atlas'): 71,
+    ('config.py', 'build_system'): 83,
+    ('config.py', 'load_scenario'): 61,
+    ('demo.py', 'main'): 79,
+    ('initial_configuration.py', 'optimize_initial_configuration'): 88,
+    ('mounting.py', 'main'): 61,
+    ('mounting.py', 'mount_urdf'): 82,
+    ('mounting.py', 'write_scenario_skeleton'): 111,
+    ('nodes/analysis_node.py', '__init__'): 86,
+    ('nodes/analysis_node.py', '_run_optimization'): 66,
+    ('nodes/conversions.py', 'task_fields_from_msg'): 71,
+    ('pso.py', 'particle_swarm'): 73,
+    ('sweeps.py', 'configuration_sweep'): 64,
+    ('time_optimal.py', 'time_optimal_timing'): 73,
+    ('tracking.py', 'check'): 64,
+    ('tracking.py', 'simulate'): 134,
+}
+
+
+def _function_lengths() -> dict[tuple[str, str], int]:
+    import ast
+
+    root = PACKAGE_DIR / 'ffsm_analysis'
+    out: dict[tuple[str, str], int] = {}
+    for path in sorted(root.rglob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                key = (path.relative_to(root).as_posix(), node.name)
+                out[key] = max(out.get(key, 0), node.end_lineno - node.lineno + 1)
+    return out
+
+
+def test_no_function_grows_past_the_length_limit():
+    lengths = _function_lengths()
+    long = {k: n for k, n in lengths.items() if n > MAX_FUNCTION_LINES}
+    new = {k: n for k, n in long.items() if k not in LONG_FUNCTIONS}
+    assert not new, f'functions over {MAX_FUNCTION_LINES} lines (split them): {new}'
+    grown = {k: (n, LONG_FUNCTIONS[k]) for k, n in long.items() if n > LONG_FUNCTIONS[k]}
+    assert not grown, f'listed long functions grew (now, listed): {grown}'
+    stale = {k: v for k, v in LONG_FUNCTIONS.items() if lengths.get(k, 0) <= MAX_FUNCTION_LINES}
+    assert not stale, f'no longer long or gone: remove them from LONG_FUNCTIONS: {stale}'
