@@ -286,6 +286,16 @@ class AnalysisNode(Node):
         payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
         return task, payload, TrajectoryTracker(sc.system, task, limits)
 
+    def _bisection_runs(self, lo: float, hi: float, dt: float, lo_field: str,
+                        hi_field: str) -> int:
+        """Priced samples of ``minimum_duration``'s bisection on [lo, hi] (0 < lo < hi)."""
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
+            raise cv.RequestError(f'{lo_field}, {hi_field}: need 0 < {lo_field} < {hi_field} s, '
+                                  f'got {lo:g}, {hi:g}')
+        self.bounds.samples(hi, dt)
+        steps = int(np.ceil(np.log2(max((hi - lo) / dt, 2.0)))) + 2
+        return steps * (int(round(hi / dt)) + 1)
+
     @error_boundary('evaluate_mlcc', in_result(MlccResult))
     def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
                        response: EvaluateMlcc.Response) -> EvaluateMlcc.Response:
@@ -335,12 +345,7 @@ class AnalysisNode(Node):
         lo, hi = float(request.min_duration), float(request.max_duration)
         if lam:
             cv.payload_coefficient(lam, payload, self.bounds, positive=True)
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
-                raise cv.RequestError('min_duration, max_duration: need 0 < min_duration '
-                                      f'< max_duration s, got {lo:g}, {hi:g}')
-            self.bounds.samples(hi, task.dt)
-            steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
-            runs += steps * (int(round(hi / task.dt)) + 1)
+            runs += self._bisection_runs(lo, hi, task.dt, 'min_duration', 'max_duration')
         self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
                            'capacity_vs_duration', 'max_service_seconds')
         deadline = self._deadline()
@@ -381,13 +386,8 @@ class AnalysisNode(Node):
         lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
         runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
         if lo or hi:
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
-                raise cv.RequestError('uniform_min_duration, uniform_max_duration: need 0 < '
-                                      f'uniform_min_duration < uniform_max_duration s, got '
-                                      f'{lo:g}, {hi:g}')
-            self.bounds.samples(hi, task.dt)
-            steps = int(np.ceil(np.log2(max((hi - lo) / task.dt, 2.0)))) + 2
-            runs += steps * (int(round(hi / task.dt)) + 1)
+            runs += self._bisection_runs(lo, hi, task.dt, 'uniform_min_duration',
+                                         'uniform_max_duration')
         self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
                            'time_optimal_timing', 'max_service_seconds')
         deadline = self._deadline()
