@@ -3,6 +3,7 @@
 #   make demo            set up, build and run the demo
 #   make test            set up, build, run all tests (fails if none ran)
 #   make test-fast       the core tier only (< 60 s: no ROS graph, no processes, nothing slow)
+#   make docs            the documentation site (MkDocs, warnings as errors) -> ffsm_ws/build/site
 #   make bench BENCH=x   run ffsm_ws/src/ffsm_analysis/benchmarks/x.py
 #   make cli             install the real ros2 CLI + launch from ../shared/ros2cli
 #                        (ROS2CLI_KIT=DIR for another wheel folder); then source ffsm_ws/tools/env.sh
@@ -14,7 +15,7 @@ SHELL := /bin/bash
 TOOLS := ffsm_ws/tools
 ENV := source $(TOOLS)/env.sh
 
-.PHONY: all setup build cli test test-fast demo bench freeze clean distclean
+.PHONY: all setup build cli test test-fast demo docs bench freeze clean distclean
 
 all: build
 
@@ -38,6 +39,9 @@ cli: setup
 
 demo: build
 	$(ENV) && python -m ffsm_analysis.demo
+
+docs: setup
+	$(ENV) && mkdocs build --strict
 
 bench: build
 	@test -n "$(BENCH)" || { echo "usage: make bench BENCH=<name>"; exit 2; }

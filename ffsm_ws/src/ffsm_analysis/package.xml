@@ -43,6 +43,8 @@
        python3-threadpoolctl. -->
 
   <test_depend>python3-pytest</test_depend>
+  <!-- The documentation site (mkdocs.yml; make docs, test/test_docs.py) needs mkdocs and
+       mkdocstrings-python from pip (requirements.txt); without them test_docs skips, saying so. -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -95,7 +95,7 @@ TIERS = {
             'test_node_describe', 'test_new_arm_end_to_end', 'test_node_trajectory',
             'test_node_atlas', 'test_node_wheels'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli',
-               'test_atlas_cluster'},
+               'test_atlas_cluster', 'test_docs'},       # test_docs: mkdocs builds (~12 s)
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',
              'test_forensics', 'test_time_optimal'},
 }

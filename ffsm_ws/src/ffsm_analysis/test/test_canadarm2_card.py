@@ -1,4 +1,4 @@
-"""doc/canadarm2_card.py (README, "Canadarm2 on the ISS: capacity card") on its quick set.
+"""doc/canadarm2_card.py (docs/robots.md, "Canadarm2 on the ISS: capacity card") on its quick set.
 
 The card's figures are checked against laws they must obey, each independent of the search:
 
@@ -10,7 +10,7 @@ The card's figures are checked against laws they must obey, each independent of 
   of the speed, so the capacity is the same at 120 s and 240 s (0.5 %), and the momentum
   estimate of the rotation (no inverse kinematics) matches the simulation (2 %);
 * the reported binding family is the one with the smallest capacity alone (one search each);
-* the README's table holds the figures the script prints (0.2 %).
+* the documentation's table (docs/robots.md) holds the figures the script prints (0.2 %).
 """
 
 import importlib.util
@@ -21,7 +21,7 @@ import sys
 import pytest
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'doc' / 'canadarm2_card.py'
-README = Path(__file__).resolve().parents[4] / 'README.md'
+README = Path(__file__).resolve().parents[4] / 'docs' / 'robots.md'   # the card's page
 
 
 def _load():
@@ -80,13 +80,13 @@ def test_rated_payload_over_one_metre_matches_the_first_order_time(quick):
     assert measured == pytest.approx(estimate, rel=0.03)
 
 
-def test_readme_card_holds_the_measured_figures(quick):
+def test_documented_card_holds_the_measured_figures(quick):
     text = README.read_text()
-    section = text[text.index('### Canadarm2 on the ISS: capacity card'):]
+    section = text[text.index('## Canadarm2 on the ISS: capacity card'):]
     for r in quick['rows']:
         m = re.search(rf"\| {r['distance']:g} m \| {r['duration']:g} s \| ([0-9.]+) t \|",
                       section)
-        assert m, f"README card has no row for {r['distance']} m, {r['duration']} s"
+        assert m, f"docs/robots.md card has no row for {r['distance']} m, {r['duration']} s"
         assert float(m.group(1)) == pytest.approx(r['capacity_t'], rel=2e-3)
     m = re.search(r'116 t over 1 m[^\n]*?([0-9.]+) s', section)
     assert m and float(m.group(1)) == pytest.approx(quick['rated_1m_s'], abs=0.5)

@@ -1,11 +1,12 @@
-"""README commands are tests: the `ros2 ...` lines of README.md run verbatim with the real CLI.
+"""README commands are tests: the `ros2 ...` lines of README.md and of the documentation pages
+(``docs/*.md``, in the order of ``mkdocs.yml``'s nav) run verbatim with the real CLI.
 
-The `ros2 launch` line of the README starts the nodes (in its own process group, in a temporary
-working folder), every other `ros2 ...` command of its bash blocks runs against them with a
-bounded timeout, and the launch is stopped with SIGINT, as Ctrl-C would, and must end cleanly.
-Substitutions (the only ones; the README says so): the optimization and the sweep run with
-``particles: 4``, ``generations: 2``, ``configurations: 3``, ``lambda_grid_points: 11`` and
-``budget: 12``.
+The first `ros2 launch` line (the README's) starts the nodes (in its own process group, in a
+temporary working folder), every other `ros2 ...` command of the bash blocks runs against them
+with a bounded timeout, and the launch is stopped with SIGINT, as Ctrl-C would, and must end
+cleanly. Substitutions (the only ones; docs/ros.md says so): the optimization and the sweep
+run with ``particles: 4``, ``generations: 2``, ``configurations: 3``, ``lambda_grid_points: 11``
+and ``budget: 12``.
 
 Needs the real ``ros2`` (``make test`` installs it from ``../shared/ros2cli``); skipped with the
 reason otherwise.
@@ -24,6 +25,7 @@ from conftest import separate_domain_env
 import pytest
 
 README = Path(__file__).resolve().parents[4] / 'README.md'
+DOCS = README.parent / 'docs'
 ENV = separate_domain_env(1)      # the launched graph and the CLI: a domain of their own
 ROS2 = shutil.which('ros2')
 SUBSTITUTIONS = [(r'particles: \d+', 'particles: 4'), (r'generations: \d+', 'generations: 2'),
@@ -59,8 +61,28 @@ def readme_commands(text: str) -> list[str]:
     return out
 
 
+def documentation_commands() -> list[str]:
+    """The commands of README.md, then of the documentation pages in the site's nav order.
+
+    A page with a ``ros2 launch`` line of its own (the robot of "Analyze your own robot") comes
+    after the others: the commands of a page without one run against the README's launch.
+    """
+    import yaml
+
+    def pages(entries):
+        for e in entries:
+            for v in e.values():
+                yield from (pages(v) if isinstance(v, list) else [v])
+
+    nav = yaml.safe_load((README.parent / 'mkdocs.yml').read_text())['nav']
+    per_page = [readme_commands((DOCS / p).read_text()) for p in pages(nav)]
+    own = [c for c in per_page if any(x.startswith('ros2 launch ') for x in c)]
+    rest = [c for c in per_page if c not in own]
+    return [x for c in [readme_commands(README.read_text())] + rest + own for x in c]
+
+
 def test_readme_commands_found():
-    cmds = readme_commands(README.read_text())
+    cmds = documentation_commands()
     launches = [c for c in cmds if c.startswith('ros2 launch ')]
     assert launches[0] == 'ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia'
     assert len(launches) == 2 and 'namespace:=mine' in launches[1]     # "Analyze your own robot"
@@ -208,7 +230,7 @@ def segments(cmds: list[str]) -> list[tuple[str, list[str]]]:
 @pytest.mark.parametrize('index,scenario', [(0, 'variant_base_inertia'), (1, 'smallsat_6dof')],
                          ids=['variant', 'own_robot'])
 def test_readme_commands_against_launch(tmp_path, index, scenario):
-    launch, cmds = segments(readme_commands(README.read_text()))[index]
+    launch, cmds = segments(documentation_commands())[index]
     log = (tmp_path / 'launch.log').open('w')
     env = ENV
     proc = subprocess.Popen(['bash', '-c', f'exec {launch}'], cwd=tmp_path, stdout=log,
