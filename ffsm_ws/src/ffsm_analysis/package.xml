@@ -17,7 +17,7 @@
   <depend>trajectory_msgs</depend>
   <depend>visualization_msgs</depend>
 
-  <!-- The compiled motion kernel (optional at run time: ffsm_analysis/kernel.py falls back to
+  <!-- The compiled motion kernel (optional at run time: ffsm_analysis/motion/kernel.py falls back to
        the Python loop and says why when it is not built). -->
   <exec_depend>ffsm_kernel</exec_depend>
   <exec_depend>ament_index_python</exec_depend>

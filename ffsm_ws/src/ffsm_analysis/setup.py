@@ -16,7 +16,8 @@ def files(pattern):
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name, f'{package_name}.nodes'],
+    packages=[package_name] + [f'{package_name}.{layer}' for layer in (
+        'model', 'motion', 'capacity', 'scenario', 'optimization', 'study', 'cli', 'nodes')],
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{package_name}']),
         (f'share/{package_name}', ['package.xml']),
@@ -40,9 +41,9 @@ setup(
             'analysis_node = ffsm_analysis.nodes.analysis_node:main',
             'planner_node = ffsm_analysis.nodes.planner_node:main',
             'ffsm_demo = ffsm_analysis.demo:main',
-            'ffsm_study = ffsm_analysis.study:main',
-            'ffsm_atlas = ffsm_analysis.atlas_cli:main',
-            'ffsm_mount = ffsm_analysis.mounting:main',
+            'ffsm_study = ffsm_analysis.cli.study:main',
+            'ffsm_atlas = ffsm_analysis.cli.atlas:main',
+            'ffsm_mount = ffsm_analysis.model.mounting:main',
         ],
     },
 )

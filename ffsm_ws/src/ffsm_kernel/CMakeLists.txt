@@ -1,7 +1,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(ffsm_kernel CXX)
 
-# Compiled motion kernel of ffsm_analysis.tracking (issue #13): one translation unit, linked
+# Compiled motion kernel of ffsm_analysis.motion.tracking (issue #13): one translation unit, linked
 # against the Pinocchio that the Python side uses (the `pin` wheel's cmeel prefix in the venv,
 # or a ROS install's ros-jazzy-pinocchio), so that the live pin.Model objects are shared.
 find_package(ament_cmake REQUIRED)

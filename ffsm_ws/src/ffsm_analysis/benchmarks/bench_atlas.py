@@ -35,8 +35,9 @@ except ImportError:  # running from the source tree without the workspace source
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import ffsm_analysis  # noqa: E402
-from ffsm_analysis import kernel  # noqa: E402
-from ffsm_analysis.atlas import (  # noqa: E402
+from ffsm_analysis.motion import kernel  # noqa: E402
+from ffsm_analysis.scenario.parallel import DaskExecutor  # noqa: E402
+from ffsm_analysis.study.atlas import (  # noqa: E402
     AtlasSpec,
     GoalGrid,
     chunk_size_for,
@@ -44,7 +45,6 @@ from ffsm_analysis.atlas import (  # noqa: E402
     run_atlas,
     same_cells,
 )
-from ffsm_analysis.parallel import DaskExecutor  # noqa: E402
 
 
 def _noop(x: int) -> int:

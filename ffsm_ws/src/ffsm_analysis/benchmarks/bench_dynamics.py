@@ -21,9 +21,9 @@ try:
 except ImportError:
     sys.path.insert(0, str(ROOT))
 
-from ffsm_analysis.free_floating import FreeFloatingManipulator  # noqa: E402
-from ffsm_analysis.model import build_model, load_description  # noqa: E402
-from ffsm_analysis.payload import paper_payload  # noqa: E402
+from ffsm_analysis.model.description import build_model, load_description  # noqa: E402
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator  # noqa: E402
+from ffsm_analysis.model.payload import paper_payload  # noqa: E402
 
 Q_A_DEG = [-43.64, -30.52, -8.78, -80.62, 95.05, -155.86, 53.02]
 

@@ -7,7 +7,8 @@ Run from the package root (or ``make bench BENCH=bench_kernel``)::
     python benchmarks/bench_kernel.py --memory 100000        # + peak RSS of a 100 000-sample task
 
 1. MLCC per configuration: compiled kernel, Python loop (``FFSM_KERNEL=python``) and the reference
-   loop (:mod:`ffsm_analysis.reference`), ratios against the reference, identical lambda_max.
+   loop (:mod:`ffsm_analysis.capacity.reference`), ratios against the reference, identical
+   lambda_max.
 2. Per step of one complete 801-sample run: the kernel alone (no constraint family), the kernel
    with its checks through ``simulate``, the Python loop, and the plain Pinocchio call sequence
    from Python (crba, frame Jacobian, nonLinearEffects, integrate; no linear algebra, no checks).
@@ -38,12 +39,12 @@ except ImportError:
 
 import pinocchio as pin  # noqa: E402
 
-from ffsm_analysis import kernel  # noqa: E402
-from ffsm_analysis.config import load_scenario  # noqa: E402
-from ffsm_analysis.free_floating import LWA  # noqa: E402
-from ffsm_analysis.mlcc import evaluate_mlcc  # noqa: E402
-from ffsm_analysis.reference import reference_mlcc, reference_run  # noqa: E402
-from ffsm_analysis.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc  # noqa: E402
+from ffsm_analysis.capacity.reference import reference_mlcc, reference_run  # noqa: E402
+from ffsm_analysis.model.free_floating import LWA  # noqa: E402
+from ffsm_analysis.motion import kernel  # noqa: E402
+from ffsm_analysis.motion.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.scenario.config import load_scenario  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_mlcc import median_time as timed  # noqa: E402  (the same median timer)
@@ -160,8 +161,8 @@ def section_step(sc, repeat: int) -> None:
 
 
 def section_particle(name: str, seeds: int) -> None:
-    from ffsm_analysis.initial_configuration import SeedFitness
-    from ffsm_analysis.parallel import cached_scenario
+    from ffsm_analysis.optimization.initial_configuration import SeedFitness
+    from ffsm_analysis.scenario.parallel import cached_scenario
 
     sc = cached_scenario(name)
     rng = np.random.default_rng(7)
@@ -191,8 +192,8 @@ def section_particle(name: str, seeds: int) -> None:
 def section_pso(name: str, particles: int, generations: int, workers: list[int],
                 dask_workers: list[int]) -> None:
     """Full PSO: serial or process pools (``workers``), then dask LocalClusters."""
-    from ffsm_analysis.initial_configuration import optimize_initial_configuration
-    from ffsm_analysis.parallel import DaskExecutor, make_executor, scenario_key
+    from ffsm_analysis.optimization.initial_configuration import optimize_initial_configuration
+    from ffsm_analysis.scenario.parallel import DaskExecutor, make_executor, scenario_key
 
     print(f'\n4. Full PSO {particles} x {generations}, {name}, kernel: {kernel.status()}')
     base = None
@@ -239,9 +240,9 @@ def section_pso(name: str, particles: int, generations: int, workers: list[int],
 
 MEMORY_CHILD = r'''
 import sys, time
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 def rss():
     with open('/proc/self/status') as f:
         d = dict(line.split(':', 1) for line in f)

@@ -4,7 +4,8 @@ Run from the package root (or ``make bench BENCH=bench_mlcc``)::
 
     python benchmarks/bench_mlcc.py [--scenario paper variant_base_inertia] [--repeat 5]
 
-The reference is :mod:`ffsm_analysis.reference`: ``np.linalg.pinv`` per step, the class-level
+The reference is :mod:`ffsm_analysis.capacity.reference`: ``np.linalg.pinv`` per step, the
+class-level
 Jacobian and inverse dynamics, no early exit.  Both must give the same lambda_max.  The fast loop
 is the compiled kernel when it is built (``FFSM_KERNEL=python`` for the Python loop);
 ``bench_kernel.py`` shows both side by side.
@@ -23,10 +24,10 @@ try:
 except ImportError:  # running from the source tree without the workspace sourced
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.config import load_scenario  # noqa: E402
-from ffsm_analysis.mlcc import evaluate_mlcc  # noqa: E402
-from ffsm_analysis.reference import reference_mlcc, reference_run  # noqa: E402
-from ffsm_analysis.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc  # noqa: E402
+from ffsm_analysis.capacity.reference import reference_mlcc, reference_run  # noqa: E402
+from ffsm_analysis.motion.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.scenario.config import load_scenario  # noqa: E402
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:

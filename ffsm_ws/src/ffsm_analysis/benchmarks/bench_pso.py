@@ -27,8 +27,8 @@ try:
 except ImportError:
     sys.path.insert(0, str(ROOT))
 
-from ffsm_analysis.initial_configuration import optimize_initial_configuration  # noqa: E402
-from ffsm_analysis.parallel import make_executor, scenario_key  # noqa: E402
+from ffsm_analysis.optimization.initial_configuration import optimize_initial_configuration  # noqa: E402
+from ffsm_analysis.scenario.parallel import make_executor, scenario_key  # noqa: E402
 
 
 def _deg(q: np.ndarray | None) -> list[float] | None:

@@ -27,9 +27,9 @@ REPO = PKG.parents[2]
 
 MEASURE = r'''
 import json, statistics, time
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 out = {}
 for name, cfg in (('paper', 'A'), ('variant_base_inertia', 'B')):
     sc = load_scenario(name)

@@ -25,11 +25,11 @@ except ImportError:  # running from the source tree without the workspace source
 
 import numpy as np  # noqa: E402
 
-from ffsm_analysis.config import load_scenario  # noqa: E402
-from ffsm_analysis.curves import constraint_curves, lambda_grid  # noqa: E402
-from ffsm_analysis.intervals import format_intervals  # noqa: E402
-from ffsm_analysis.parallel import ProcessExecutor, scenario_key  # noqa: E402
-from ffsm_analysis.sweeps import configuration_sweep  # noqa: E402
+from ffsm_analysis.scenario.config import load_scenario  # noqa: E402
+from ffsm_analysis.scenario.parallel import ProcessExecutor, scenario_key  # noqa: E402
+from ffsm_analysis.study.curves import constraint_curves, lambda_grid  # noqa: E402
+from ffsm_analysis.study.intervals import format_intervals  # noqa: E402
+from ffsm_analysis.study.sweeps import configuration_sweep  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,10 +28,10 @@ try:
 except ImportError:
     sys.path.insert(0, str(ROOT))
 
-from ffsm_analysis.config import load_scenario  # noqa: E402
-from ffsm_analysis.parallel import make_executor  # noqa: E402
-from ffsm_analysis.problem import Problem  # noqa: E402
-import ffsm_analysis.trajectory_optimization as topt  # noqa: E402
+import ffsm_analysis.optimization.trajectory_optimization as topt  # noqa: E402
+from ffsm_analysis.scenario.config import load_scenario  # noqa: E402
+from ffsm_analysis.scenario.parallel import make_executor  # noqa: E402
+from ffsm_analysis.scenario.problem import Problem  # noqa: E402
 
 SCENARIOS = {'variant': 'variant_base_inertia', 'smallsat': 'smallsat_6dof',
              'canadarm2': 'canadarm2_iss', 'paper': 'paper'}
@@ -59,7 +59,7 @@ def figure(path: Path, label: str, res: topt.TrajectoryOptimizationResult, sc, t
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from ffsm_analysis.tracking import TrajectoryTracker
+    from ffsm_analysis.motion.tracking import TrajectoryTracker
 
     lam = res.straight_same_duration.lambda_max
     line_task = dataclasses.replace(task, total_time=res.duration,
@@ -95,8 +95,8 @@ def figure(path: Path, label: str, res: topt.TrajectoryOptimizationResult, sc, t
 
 def duration_figure(path: Path) -> None:
     """lambda_max and each family's limit vs the duration, variant B's straight line."""
-    from ffsm_analysis.duration import capacity_vs_duration
-    from ffsm_analysis.figures import plot_capacity_vs_duration
+    from ffsm_analysis.capacity.duration import capacity_vs_duration
+    from ffsm_analysis.study.figures import plot_capacity_vs_duration
 
     sc = load_scenario('variant_base_inertia')
     task = sc.task(sc.configuration('B'))

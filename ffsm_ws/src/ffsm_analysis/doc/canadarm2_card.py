@@ -14,7 +14,7 @@ named configuration A, this prints per (d, T):
 * per-family limits: one more search per family (joint rate, joint angle, base attitude, joint
   torque) with the other three families switched off; the smallest is the binding family;
 * an independent estimate of the station's payload-induced rotation (momentum conservation,
-  :func:`ffsm_analysis.estimates.base_rotation_estimate`, no inverse kinematics) against the
+  :func:`ffsm_analysis.motion.estimates.base_rotation_estimate`, no inverse kinematics) against the
   simulated one (phi at lambda_max minus phi at 0);
 * for the torque-bound 1 m case, the first-order estimate ``tau = m a L`` (trapezoid
   ``a = 16 d / (3 T^2)``), with ``L`` the lever of the binding joint's axis for the motion
@@ -46,11 +46,11 @@ import pinocchio as pin
 # A fresh clone without an install overlay: import the package from the source tree.
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.config import Scenario, load_scenario
-from ffsm_analysis.constraints import ConstraintKind, ConstraintLimits, index_name
-from ffsm_analysis.estimates import base_rotation_estimate
-from ffsm_analysis.mlcc import SearchSettings, check_feasibility, evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import SearchSettings, check_feasibility, evaluate_mlcc
+from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits, index_name
+from ffsm_analysis.motion.estimates import base_rotation_estimate
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import Scenario, load_scenario
 
 SCENARIO = 'canadarm2_iss'
 CONFIGURATION = 'A'

@@ -38,18 +38,18 @@ import pinocchio as pin
 # A fresh clone without an install overlay: import the package from the source tree.
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.config import Scenario, load_scenario
-from ffsm_analysis.constraints import ConstraintKind, ConstraintLimits
-from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.mlcc import (
+from ffsm_analysis.capacity.mlcc import (
     Evaluation,
     MlccResult,
     SearchSettings,
     evaluate_mlcc,
     repeated_line_search,
 )
-from ffsm_analysis.payload import Payload
-from ffsm_analysis.tracking import AXIS_NAMES, TrackingResult, TrajectoryTracker, Violation
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits
+from ffsm_analysis.motion.tracking import AXIS_NAMES, TrackingResult, TrajectoryTracker, Violation
+from ffsm_analysis.scenario.config import Scenario, load_scenario
 
 # Sec. 5.2; slope: lower bound on d(binding)/d lambda implied by the search trace (study, sec. 2).
 PAPER = {'A': dict(lam=0.6103, binding='joint torque', tau=499.43, phi=4.77, slope='>= 1.8e3 N m'),

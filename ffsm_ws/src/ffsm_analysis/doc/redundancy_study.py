@@ -3,7 +3,7 @@
 
 The paper resolves Eq. 10 by the minimum-norm solution ``A^+ b`` (``min_norm``).  A 7-joint arm
 tracking a 6-D end-effector twist has a one-dimensional self-motion, and
-:mod:`ffsm_analysis.redundancy` offers three objectives for it, each with a null-space gain
+:mod:`ffsm_analysis.motion.redundancy` offers three objectives for it, each with a null-space gain
 ``k`` in [0, 1] (``k = 1``: the minimizer over the null space at each sample):
 
 * ``base_reaction``  the base angular rate ``|J_bm,w qdot|`` (Eq. 12), the attitude disturbance;
@@ -40,11 +40,11 @@ import numpy as np
 # A fresh clone without an install overlay: import the package from the source tree.
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import AXIS_NAMES, ConstraintKind
-from ffsm_analysis.mlcc import MlccResult, evaluate_mlcc
-from ffsm_analysis.redundancy import SCHEMES
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import MlccResult, evaluate_mlcc
+from ffsm_analysis.motion.constraints import AXIS_NAMES, ConstraintKind
+from ffsm_analysis.motion.redundancy import SCHEMES
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 SCENARIOS = ('paper', 'variant_base_inertia', 'smallsat_6dof')
 CONFS = ('A', 'B')

@@ -4,10 +4,11 @@
 For each case (scenario, configuration, payload coefficient lambda) this prints
 
 * ``uniform``: the shortest uniform time scaling of the task's own timing that carries lambda
-  (:func:`ffsm_analysis.duration.minimum_duration`, bisection on the control grid, every
+  (:func:`ffsm_analysis.capacity.duration.minimum_duration`, bisection on the control grid, every
   candidate an ordinary tracking run) and the family that fails one control period below it;
 * ``TOPP-RA``: the time-optimal timing of the same path
-  (:func:`ffsm_analysis.time_optimal.time_optimal_timing`), its duration on the control grid,
+  (:func:`ffsm_analysis.capacity.time_optimal.time_optimal_timing`), its duration on the control
+  grid,
   the safety factor it needed, whether the ordinary tracker passes it (every family), the share
   of its tracker samples with a joint rate or torque within 5 % of its limit (bang-bang: the
   timing rides a limit everywhere), the largest end-effector position deviation of that run
@@ -33,10 +34,10 @@ import numpy as np
 
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.duration import minimum_duration, time_scaled
-from ffsm_analysis.time_optimal import time_optimal_timing
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.duration import minimum_duration, time_scaled
+from ffsm_analysis.capacity.time_optimal import time_optimal_timing
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 # (scenario, configuration, lambda, control period override or None).  The smallsat's optimal
 # motions last 2-4 s: a 0.01 s period resolves them (at its own 0.1 s, 25-40 samples).

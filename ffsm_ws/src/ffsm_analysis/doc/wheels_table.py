@@ -35,11 +35,11 @@ import numpy as np
 
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis.attitude_control import BaseControl
-from ffsm_analysis.capacity import evaluate_capacity
-from ffsm_analysis.config import base_control_of, load_scenario
-from ffsm_analysis.constraints import index_name
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.breakdown import evaluate_capacity
+from ffsm_analysis.motion.attitude_control import BaseControl
+from ffsm_analysis.motion.constraints import index_name
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import base_control_of, load_scenario
 
 INF3 = np.full(3, math.inf)
 HR16_MOMENTUM = np.full(3, 100.0)       # N m s per axis (HR16 data sheet: 50-100 N m s)

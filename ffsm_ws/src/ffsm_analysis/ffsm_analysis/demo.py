@@ -21,16 +21,15 @@ import numpy as np
 import rclpy
 from trajectory_msgs.msg import JointTrajectory
 
+from ffsm_analysis.model.scene import motion_scene
+from ffsm_analysis.motion.estimates import base_rotation_estimate
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.nodes.analysis_node import LATCHED
+from ffsm_analysis.nodes.conversions import duration_to_sec
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.study.plots import animate_motion, motion_figures
 from ffsm_msgs.msg import MlccResult
 from ffsm_msgs.srv import EvaluateMlcc
-
-from .config import load_scenario
-from .estimates import base_rotation_estimate
-from .nodes.analysis_node import LATCHED
-from .nodes.conversions import duration_to_sec
-from .plots import animate_motion, motion_figures
-from .scene import motion_scene
-from .tracking import TrajectoryTracker
 
 PAPER = {'A': dict(lam=0.6103, tonnes=18.31, binding='joint_torque', tau=499.43, phi=4.77),
          'B': dict(lam=0.0753, tonnes=2.26, binding='base_attitude', tau=math.nan, phi=4.98)}

@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- Generated from the DH description "paper_7dof" by ffsm_analysis.model. -->
+<!-- Generated from the DH description "paper_7dof" by ffsm_analysis.model.description. -->
 <robot name="paper_7dof">
   <link name="base_link">
     <inertial>

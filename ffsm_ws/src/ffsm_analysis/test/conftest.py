@@ -23,7 +23,7 @@ def _perturb_named_configurations() -> None:
     eps = float(os.environ.get('FFSM_TEST_PERTURB', '0') or 0.0)
     if eps == 0.0:
         return
-    from ffsm_analysis import config
+    from ffsm_analysis.scenario import config
 
     named = config.Scenario.configuration
 
@@ -72,7 +72,7 @@ YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
 @pytest.fixture(scope='module')
 def desc():
     """The paper's DH description (models/paper_7dof.yaml)."""
-    from ffsm_analysis.model import load_description
+    from ffsm_analysis.model.description import load_description
 
     return load_description(YAML_PATH)
 
@@ -80,8 +80,8 @@ def desc():
 @pytest.fixture(scope='module')
 def system(desc):
     """The paper's free-floating manipulator built from the YAML description."""
-    from ffsm_analysis.free_floating import FreeFloatingManipulator
-    from ffsm_analysis.model import build_model
+    from ffsm_analysis.model.description import build_model
+    from ffsm_analysis.model.free_floating import FreeFloatingManipulator
 
     return FreeFloatingManipulator(build_model(desc))
 

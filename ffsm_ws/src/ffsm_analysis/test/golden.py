@@ -62,7 +62,7 @@ SCENARIOS = ('paper', 'variant_base_inertia', 'smallsat_6dof')
 
 def task_kwargs(variant: str) -> dict[str, Any]:
     """Task overrides of a golden variant (numpy/enum values)."""
-    from ffsm_analysis.tracking import TrackingMode
+    from ffsm_analysis.motion.tracking import TrackingMode
 
     kw = dict(VARIANTS[variant])
     if 'mode' in kw:
@@ -74,7 +74,7 @@ def task_kwargs(variant: str) -> dict[str, Any]:
 
 def golden_tracker(sc: Any, cfg: str, variant: str, factor: float = 1.0) -> Any:
     """The tracker of a golden key (its named q_ini scaled by ``factor``)."""
-    from ffsm_analysis.tracking import TrajectoryTracker
+    from ffsm_analysis.motion.tracking import TrajectoryTracker
 
     q = sc.configuration(cfg) * factor
     return TrajectoryTracker(sc.system, sc.task(q, **task_kwargs(variant)), sc.limits)
@@ -82,7 +82,7 @@ def golden_tracker(sc: Any, cfg: str, variant: str, factor: float = 1.0) -> Any:
 
 def golden_run(sc: Any, key: str, factor: float = 1.0) -> tuple[Any, Any, Any]:
     """``(tracker, MlccResult or None, motion)`` of a golden key at its inputs."""
-    from ffsm_analysis.mlcc import evaluate_mlcc
+    from ffsm_analysis.capacity.mlcc import evaluate_mlcc
 
     name, cfg, variant, *rest = key.split('/')
     tr = golden_tracker(sc, cfg, variant, factor)
@@ -274,8 +274,8 @@ def tracking_rows_residual(tracker: Any, res: Any, payload: Any, lam: float,
     residual relative to |b| is divided by its rounding bound ``max(ROWS_FLOOR, ROWS_FACTOR eps
     cond(A)^2)``: a value <= 1 means the rows hold as well as double precision allows.
     """
-    from ffsm_analysis.free_floating import LWA
-    from ffsm_analysis.tracking_modes import PoseTracking
+    from ffsm_analysis.model.free_floating import LWA
+    from ffsm_analysis.motion.tracking_modes import PoseTracking
 
     s, rows = tracker.system, tracker.rows
     s.set_payload(payload, lam)

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from ros_graph import call, ros_graph, run_action
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.payload import Payload
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import ConstraintLimits, MlccResult, PayloadSpec, PsoSettings
@@ -160,14 +160,14 @@ def test_third_party_urdf_every_service_with_request_payload_and_limits(third):
 
 
 def _base_mass(source) -> float:
-    from ffsm_analysis.parallel import cached_scenario
+    from ffsm_analysis.scenario.parallel import cached_scenario
 
     return float(cached_scenario(source).system.model.inertias[1].mass)
 
 
 def test_worker_processes_build_the_overridden_model():
-    from ffsm_analysis.config import ScenarioSource
-    from ffsm_analysis.parallel import ProcessExecutor, scenario_key
+    from ffsm_analysis.scenario.config import ScenarioSource
+    from ffsm_analysis.scenario.parallel import ProcessExecutor, scenario_key
 
     source = scenario_key(ScenarioSource(SCENARIO, third_party_urdf(), 'EE_Link'))
     assert isinstance(source, ScenarioSource)

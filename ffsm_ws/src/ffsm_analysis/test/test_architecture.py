@@ -1,7 +1,8 @@
 """Architecture checks (issue #23): layer contracts and no import circles in ffsm_analysis.
 
-* ``.importlinter`` (import-linter): the ROS-free core imports neither ROS packages nor the node
-  layer; every core module must be listed there, so a new module is covered by the contract.
+* ``.importlinter`` (import-linter): the ROS-free core (the layer subpackages model, motion,
+  capacity, scenario, optimization, study, cli) imports neither ROS packages nor the node layer,
+  and each layer imports only the layers below it; every module sits in a layer.
 * No import circle between the package's modules (direct imports, function-level and
   ``TYPE_CHECKING`` imports included, as grimp sees them).
 """
@@ -20,19 +21,25 @@ APPLICATIONS = {'demo'}          # ROS applications beside the node layer (they 
 grimp = pytest.importorskip('grimp', reason='import-linter (grimp) not installed')
 
 
-def _core_modules() -> set[str]:
-    files = (PACKAGE_DIR / 'ffsm_analysis').glob('*.py')
-    return {f'ffsm_analysis.{f.stem}' for f in files
-            if f.stem != '__init__' and f.stem not in APPLICATIONS}
+def _layers_on_disk() -> set[str]:
+    root = PACKAGE_DIR / 'ffsm_analysis'
+    return {d.name for d in root.iterdir() if (d / '__init__.py').is_file()}
 
 
-def test_every_core_module_is_under_the_contract():
+def test_every_module_sits_in_a_layer_under_the_contracts():
+    """No flat core module: every module is in a layer subpackage (or is an application), and
+    the subpackages on disk are exactly the layers of the contracts (a new layer is listed)."""
     cp = configparser.ConfigParser()
     cp.read(CONFIG)
-    listed = set(cp['importlinter:contract:core-without-ros']['source_modules'].split())
-    assert listed == _core_modules(), (
-        f'add to .importlinter: {sorted(_core_modules() - listed)}; '
-        f'remove: {sorted(listed - _core_modules())}')
+    core = {m.removeprefix('ffsm_analysis.')
+            for m in cp['importlinter:contract:core-without-ros']['source_modules'].split()}
+    layers = [m.removeprefix('ffsm_analysis.')
+              for m in cp['importlinter:contract:layers']['layers'].split()]
+    flat = {f.stem for f in (PACKAGE_DIR / 'ffsm_analysis').glob('*.py')} - {'__init__'}
+    assert flat == APPLICATIONS, f'move into a layer subpackage: {sorted(flat - APPLICATIONS)}'
+    assert set(layers) == _layers_on_disk() | APPLICATIONS, layers
+    assert core == _layers_on_disk() - {'nodes'}, core
+    assert layers[:2] == ['demo', 'nodes']           # the ROS layer and its application on top
 
 
 def test_import_linter_contracts_hold():
@@ -41,7 +48,7 @@ def test_import_linter_contracts_hold():
     out = subprocess.run([*cmd, '--config', str(CONFIG), '--no-cache'], cwd=PACKAGE_DIR,
                          capture_output=True, text=True, timeout=300, check=False)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert 'Contracts: 1 kept, 0 broken' in out.stdout, out.stdout
+    assert 'Contracts: 2 kept, 0 broken' in out.stdout, out.stdout
 
 
 def _cycles(graph, modules):
@@ -81,9 +88,10 @@ def test_no_import_circles():
     modules = {m for m in graph.modules if m.startswith('ffsm_analysis')}
     assert _cycles(graph, modules) == []
     # The detector finds a circle when there is one (a two-module circle injected).
-    graph.add_import(importer='ffsm_analysis.mlcc', imported='ffsm_analysis.tracking')
-    graph.add_import(importer='ffsm_analysis.tracking', imported='ffsm_analysis.mlcc')
-    assert ['ffsm_analysis.mlcc', 'ffsm_analysis.tracking'] in _cycles(graph, modules)
+    mlcc, tracking = 'ffsm_analysis.capacity.mlcc', 'ffsm_analysis.motion.tracking'
+    graph.add_import(importer=mlcc, imported=tracking)
+    graph.add_import(importer=tracking, imported=mlcc)
+    assert [mlcc, tracking] in _cycles(graph, modules)
 
 
 # Functions over MAX_FUNCTION_LINES (issue #23, item 5): the ones that were longer when the
@@ -92,22 +100,22 @@ def test_no_import_circles():
 # loop of Eqs. 10-13, first) is open work of issue #23.
 MAX_FUNCTION_LINES = 60
 LONG_FUNCTIONS = {
-    ('atlas.py', 'run_atlas'): 71,
-    ('config.py', 'build_system'): 83,
-    ('config.py', 'load_scenario'): 61,
+    ('study/atlas.py', 'run_atlas'): 71,
+    ('scenario/config.py', 'build_system'): 83,
+    ('scenario/config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,
-    ('initial_configuration.py', 'optimize_initial_configuration'): 88,
-    ('mounting.py', 'main'): 61,
-    ('mounting.py', 'mount_urdf'): 82,
-    ('mounting.py', 'write_scenario_skeleton'): 111,
+    ('optimization/initial_configuration.py', 'optimize_initial_configuration'): 88,
+    ('model/mounting.py', 'main'): 61,
+    ('model/mounting.py', 'mount_urdf'): 82,
+    ('model/mounting.py', 'write_scenario_skeleton'): 111,
     ('nodes/analysis_node.py', '__init__'): 86,
     ('nodes/analysis_node.py', '_run_optimization'): 66,
     ('nodes/conversions.py', 'task_fields_from_msg'): 71,
-    ('pso.py', 'particle_swarm'): 73,
-    ('sweeps.py', 'configuration_sweep'): 64,
-    ('time_optimal.py', 'time_optimal_timing'): 73,
-    ('tracking.py', 'check'): 64,
-    ('tracking.py', 'simulate'): 134,
+    ('optimization/pso.py', 'particle_swarm'): 73,
+    ('study/sweeps.py', 'configuration_sweep'): 64,
+    ('capacity/time_optimal.py', 'time_optimal_timing'): 73,
+    ('motion/tracking.py', 'check'): 64,
+    ('motion/tracking.py', 'simulate'): 134,
 }
 
 

@@ -1,4 +1,4 @@
-"""Capacity atlas (ffsm_analysis.atlas): grid, cells and hashes, cell values, store, resume.
+"""Capacity atlas (ffsm_analysis.study.atlas): grid, cells and hashes, cell values, store, resume.
 
 Cells use the paper scenario with ``dt = 0.5 s`` (161 samples, about 40 ms per MLCC) so a
 whole atlas of a few cells takes a second.  Equalities of stored tables are exact: the same
@@ -13,7 +13,12 @@ import pinocchio as pin
 import pyarrow.parquet as pq
 import pytest
 
-from ffsm_analysis.atlas import (
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.cli.atlas import main as atlas_main
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.parallel import EvaluationCanceled, SerialExecutor
+from ffsm_analysis.study.atlas import (
     AtlasError,
     AtlasSpec,
     AtlasStore,
@@ -29,11 +34,6 @@ from ffsm_analysis.atlas import (
     run_atlas,
     same_cells,
 )
-from ffsm_analysis.atlas_cli import main as atlas_main
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.parallel import EvaluationCanceled, SerialExecutor
-from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'paper'
 FAST = {'dt': 0.5}

@@ -23,8 +23,8 @@ import pyarrow.parquet as pq
 import pytest
 
 import ffsm_analysis
-from ffsm_analysis.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
-from ffsm_analysis.parallel import DaskExecutor, ProcessExecutor
+from ffsm_analysis.scenario.parallel import DaskExecutor, ProcessExecutor
+from ffsm_analysis.study.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
 
 SCEN = 'paper'
 GRID = GoalGrid('box', (-1.0, -0.5, 0.0), (1.0, 0.5, 0.0), (2, 2, 1))     # 4 goals
@@ -126,7 +126,7 @@ def test_dask_cluster_of_processes_survives_a_killed_worker(serial, tmp_path):
 
 def test_a_cli_study_killed_with_sigkill_resumes_to_the_uninterrupted_table(serial, tmp_path):
     out = tmp_path / 'killed'
-    cmd = [sys.executable, '-m', 'ffsm_analysis.atlas_cli', '--scenario', SCEN, '--output',
+    cmd = [sys.executable, '-m', 'ffsm_analysis.cli.atlas', '--scenario', SCEN, '--output',
            str(out), '--lower=-1,-0.5,0', '--upper=1,0.5,0', '--points', '2,2,1',
            '--configuration', 'A', 'B', '--ik-seeds', '1', '--seed', '3', '--chunk-size', '1',
            '--quiet']

@@ -13,14 +13,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis import kernel
-from ffsm_analysis.attitude_control import BaseControl, BaseControlError
-from ffsm_analysis.capacity import family_capacities
-from ffsm_analysis.config import base_control_of, load_scenario
-from ffsm_analysis.constraints import ConstraintKind, LimitsError
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
-from ffsm_analysis.trajectory import TaskError
+from ffsm_analysis.capacity.breakdown import family_capacities
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.attitude_control import BaseControl, BaseControlError
+from ffsm_analysis.motion.constraints import ConstraintKind, LimitsError
+from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion.trajectory import TaskError
+from ffsm_analysis.scenario.config import base_control_of, load_scenario
 
 LAM = 0.5                          # variant B: feasible free-floating, phi_b ~ 4.4 deg
 I_BASE = 7.5e6                     # variant base inertia per axis (kg m^2)
@@ -329,7 +329,7 @@ def test_wheels_need_pose_tracking(sc):
 
 def test_planner_check_counts_the_wheel_momentum(sc):
     """plan_check: a held motion conserves bodies + wheels; without h_w it looks forged."""
-    from ffsm_analysis.plan_check import MOMENTUM_TOLERANCE, momentum_drift
+    from ffsm_analysis.motion.plan_check import MOMENTUM_TOLERANCE, momentum_drift
 
     _, res = run(sc, 'attitude_hold', lam=0.3)
     payload = sc.payload.inertia_of(0.3)
@@ -360,7 +360,7 @@ def test_workers_get_the_base_control(sc):
     """Optimizations and sweeps hand TrackingTask overrides to worker processes (pickled)."""
     import pickle
 
-    from ffsm_analysis.problem import Problem
+    from ffsm_analysis.scenario.problem import Problem
 
     ctrl = pd(0.3, torque_saturation=[10.0, 20.0, 30.0])
     problem = pickle.loads(pickle.dumps(Problem.from_overrides('variant_base_inertia',

@@ -12,17 +12,17 @@ import math
 import numpy as np
 import pytest
 
-from ffsm_analysis.capacity import (
+from ffsm_analysis.capacity.breakdown import (
     binding_family,
     evaluate_capacity,
     family_capacities,
     singular_values,
 )
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.free_floating import LWA
-from ffsm_analysis.mlcc import SearchSettings, evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import SearchSettings, evaluate_mlcc
+from ffsm_analysis.model.free_floating import LWA
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 N = 7
 OFF = dict(q_min=np.full(N, -np.inf), q_max=np.full(N, np.inf), qdot_max=np.full(N, np.inf),
@@ -123,7 +123,7 @@ def test_capacity_beyond_nominal(variant):
 
 
 def test_payload_must_stay_physical_up_to_lambda_upper(variant):
-    from ffsm_analysis.payload import Payload, PayloadError
+    from ffsm_analysis.model.payload import Payload, PayloadError
 
     p = Payload(100.0, [10.0, 10.0, 10.0], [0.0, 0.0, 0.5],
                 coefficients=([0.0, 1.0], [0.0, 1.0], [0.0, 2.0, -1.0]))   # c_z < 0 beyond 2

@@ -6,15 +6,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario, parse_limits
-from ffsm_analysis.constraints import (
+from ffsm_analysis.capacity.mlcc import check_feasibility, evaluate_mlcc
+from ffsm_analysis.motion.constraints import (
     ConstraintKind,
     ConstraintLimits,
     LimitsError,
     index_name,
 )
-from ffsm_analysis.mlcc import check_feasibility, evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario, parse_limits
 
 pytestmark = pytest.mark.usefixtures('python_loop')   # see conftest.python_loop
 
@@ -138,7 +138,7 @@ def test_block_checker_matches_a_per_sample_loop_with_all_kinds(scenarios):
 
 
 def test_pose_of_a_rotation_angle_is_log3_norm():
-    from ffsm_analysis.tracking import rotation_angle
+    from ffsm_analysis.motion.tracking import rotation_angle
 
     rng = np.random.default_rng(3)
     ra = np.array([pin.exp3(rng.normal(size=3)) for _ in range(20)])

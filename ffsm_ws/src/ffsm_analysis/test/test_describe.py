@@ -15,15 +15,15 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.describe import describe_robot
-from ffsm_analysis.link_tree import LinkTree
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.payload import Payload, PayloadError
-from ffsm_analysis.poses import displaced, pose_text
-from ffsm_analysis.scene import robot_description_text
-from ffsm_analysis.tracking import TrajectoryTracker
-from ffsm_analysis.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.model.link_tree import LinkTree
+from ffsm_analysis.model.payload import Payload, PayloadError
+from ffsm_analysis.model.poses import displaced, pose_text
+from ffsm_analysis.model.scene import robot_description_text
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.describe import describe_robot
 
 PKG = Path(__file__).resolve().parents[1]
 MODELS = PKG / 'models'

@@ -55,19 +55,24 @@ def test_site_builds_strict_with_every_page(tmp_path):
                                    else Path(page).stem + '/index.html')
         assert out.is_file(), page
     api = (tmp_path / 'site' / 'api' / 'index.html').read_text()
-    for name in ('ffsm_analysis.mlcc.evaluate_mlcc', 'ffsm_analysis.mlcc.repeated_line_search',
-                 'ffsm_analysis.problem.Problem'):
+    for name in ('ffsm_analysis.capacity.mlcc.evaluate_mlcc',
+                 'ffsm_analysis.capacity.mlcc.repeated_line_search',
+                 'ffsm_analysis.scenario.problem.Problem'):
         assert f'id="{name}"' in api, name                          # rendered, not just named
 
 
 def test_api_page_lists_every_core_module():
     cfg = configparser.ConfigParser()
     cfg.read(PACKAGE / '.importlinter')
-    core = cfg['importlinter:contract:core-without-ros']['source_modules'].split()
+    layers = cfg['importlinter:contract:core-without-ros']['source_modules'].split()
+    core = {f'{layer}.{f.stem}' for layer in layers
+            for f in (PACKAGE / layer.replace('.', '/')).glob('*.py') if f.stem != '__init__'}
+    assert len(core) > 30, core
     documented = set(re.findall(r'^::: (\S+)', (ROOT / 'docs' / 'api.md').read_text(), re.M))
-    cli = {m for m in core if m.endswith('_cli') or m.endswith('.study')}   # command lines
-    missing = sorted(set(core) - documented - cli)
+    cli = {m for m in core if m.startswith('ffsm_analysis.cli.')}       # command lines
+    missing = sorted(core - documented - cli)
     assert not missing, f'docs/api.md lacks {missing}'
+    assert documented <= core, f'docs/api.md names what is not there: {documented - core}'
 
 
 def test_a_broken_link_fails_the_build(tmp_path):

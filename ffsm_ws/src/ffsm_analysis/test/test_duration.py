@@ -11,11 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.duration import capacity_vs_duration, minimum_duration, time_scaled
-from ffsm_analysis.redundancy import SCHEMES
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.redundancy import SCHEMES
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 
 @pytest.fixture(scope='module')
@@ -103,8 +103,8 @@ def test_a_few_sample_timing_is_refused_not_reported_feasible(variant):
     """A one-period trapezoid never moves (its only Euler step has zero rate: the end effector
     ends 4.7 m from the goal), so it is "feasible" for any payload; durations under MIN_STEPS
     control periods are refused."""
-    from ffsm_analysis.duration import MIN_STEPS
-    from ffsm_analysis.trajectory import TaskError
+    from ffsm_analysis.capacity.duration import MIN_STEPS
+    from ffsm_analysis.motion.trajectory import TaskError
 
     task = variant.task(variant.configuration('B'))
     short = TrajectoryTracker(variant.system, time_scaled(task, task.dt), variant.limits)

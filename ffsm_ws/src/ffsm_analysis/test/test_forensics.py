@@ -9,10 +9,10 @@ import sys
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 pytestmark = pytest.mark.golden          # cross-path comparisons (golden.py, issue #19)
 

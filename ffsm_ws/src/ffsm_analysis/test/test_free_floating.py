@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.model import build_model, description_to_urdf
+from ffsm_analysis.model.description import build_model, description_to_urdf
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
 
 pytestmark = pytest.mark.golden          # cross-path comparisons (golden.py, issue #19)
 
@@ -31,7 +31,7 @@ def system(request, desc):
     """Every law below on the paper's arm and on the second robot (URDF, continuous joints)."""
     if request.param == 'paper':
         return FreeFloatingManipulator(build_model(desc))
-    from ffsm_analysis.config import load_scenario
+    from ffsm_analysis.scenario.config import load_scenario
 
     return load_scenario(request.param).system
 
@@ -41,7 +41,7 @@ def q_a(system):
     """Configuration A of the robot under test."""
     if system.n == 7:
         return Q_A
-    from ffsm_analysis.config import load_scenario
+    from ffsm_analysis.scenario.config import load_scenario
 
     return load_scenario('smallsat_6dof').configuration('A')
 
@@ -285,9 +285,9 @@ def test_light_base_differs_from_fixed_base(system, q_a):
 def test_momentum_drift_tells_a_motion_from_a_forgery():
     """plan_check: a computed motion conserves momentum on the model (drift ~1e-12); the same
     joint path with made-up joint rates or base twists does not (the planner's N2 check)."""
-    from ffsm_analysis.config import load_scenario
-    from ffsm_analysis.plan_check import MOMENTUM_TOLERANCE, momentum_drift
-    from ffsm_analysis.tracking import TrajectoryTracker
+    from ffsm_analysis.motion.plan_check import MOMENTUM_TOLERANCE, momentum_drift
+    from ffsm_analysis.motion.tracking import TrajectoryTracker
+    from ffsm_analysis.scenario.config import load_scenario
 
     sc = load_scenario('variant_base_inertia')
     tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('B')), sc.limits)

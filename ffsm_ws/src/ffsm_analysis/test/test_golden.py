@@ -12,7 +12,7 @@ import golden
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
+from ffsm_analysis.scenario.config import load_scenario
 
 pytestmark = [pytest.mark.usefixtures('python_loop'),     # see conftest.python_loop
               pytest.mark.golden]

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.ik import solve_initial_configuration, wrap_to_limits
-from ffsm_analysis.poses import pose_from_vector
+from ffsm_analysis.model.poses import pose_from_vector
+from ffsm_analysis.motion.ik import solve_initial_configuration, wrap_to_limits
+from ffsm_analysis.scenario.config import load_scenario
 
 
 @pytest.fixture(scope='module')

@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import share_dir
-from ffsm_analysis.initial_configuration import (
+from ffsm_analysis.optimization.initial_configuration import (
     INCOMPETENT_MINIMIZE,
     SeedFitness,
     evaluate_seed,
@@ -18,8 +17,9 @@ from ffsm_analysis.initial_configuration import (
     lambda_of_fitness,
     optimize_initial_configuration,
 )
-from ffsm_analysis.parallel import ProcessExecutor, cached_scenario
-from ffsm_analysis.pso import PsoSettings
+from ffsm_analysis.optimization.pso import PsoSettings
+from ffsm_analysis.scenario.config import share_dir
+from ffsm_analysis.scenario.parallel import ProcessExecutor, cached_scenario
 
 SCEN = 'variant_base_inertia'
 FAST = {'dt': 1.0}
@@ -100,7 +100,7 @@ def test_process_pool_identical_to_serial(serial_tiny, pool):
 
 def test_dask_identical_to_serial(serial_tiny):
     distributed = pytest.importorskip('distributed', reason='dask.distributed is not installed')
-    from ffsm_analysis.parallel import DaskExecutor
+    from ffsm_analysis.scenario.parallel import DaskExecutor
 
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ffsm_analysis.intervals import (
+from ffsm_analysis.study.intervals import (
     add_feasible_point,
     allowable_range,
     check_interval,

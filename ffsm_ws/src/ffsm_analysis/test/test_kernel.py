@@ -7,12 +7,12 @@ import golden
 import numpy as np
 import pytest
 
-from ffsm_analysis import kernel
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.reference import reference_run
-from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.reference import reference_run
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 needs_ext = pytest.mark.skipif(
     not kernel.available(),

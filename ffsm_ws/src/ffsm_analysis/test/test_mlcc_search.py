@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ffsm_analysis.mlcc import Evaluation, SearchSettings, repeated_line_search
+from ffsm_analysis.capacity.mlcc import Evaluation, SearchSettings, repeated_line_search
 
 
 def synthetic(intervals, slope_tol=1e-3):

@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 import yaml
 
-from ffsm_analysis.model import (
+from ffsm_analysis.model.description import (
     ModelError,
     build_model,
     build_model_from_urdf,
@@ -193,7 +193,8 @@ def test_urdf_missing_file_raises(tmp_path):
 def test_shipped_urdf_is_up_to_date(desc):
     if not URDF_PATH.is_file():
         pytest.skip(f'{URDF_PATH.name} is not shipped (generate it with python -m '
-                    'ffsm_analysis.model models/paper_7dof.yaml models/paper_7dof.urdf)')
+                    'ffsm_analysis.model.description models/paper_7dof.yaml '
+                    'models/paper_7dof.urdf)')
     assert URDF_PATH.read_text(encoding='utf-8') == description_to_urdf(desc)
 
 
@@ -273,7 +274,7 @@ def test_bad_base_inertia_names_base(raw_spec):
 
 
 def test_load_model_by_suffix(tmp_path):
-    from ffsm_analysis.model import load_description, load_model
+    from ffsm_analysis.model.description import load_description, load_model
 
     yaml_model = load_model(YAML_PATH)
     urdf_path = tmp_path / 'arm.urdf'

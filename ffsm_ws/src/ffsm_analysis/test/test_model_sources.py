@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import yaml
 
-from ffsm_analysis import config
-from ffsm_analysis.config import ScenarioSource, load_scenario
-from ffsm_analysis.model import ModelError
-from ffsm_analysis.mounting import SpacecraftSpec
+from ffsm_analysis.model.description import ModelError
+from ffsm_analysis.model.mounting import SpacecraftSpec
+from ffsm_analysis.scenario import config
+from ffsm_analysis.scenario.config import ScenarioSource, load_scenario
 
 PKG = Path(__file__).resolve().parents[1]
 MODELS = PKG / 'models'
@@ -195,13 +195,13 @@ def test_a_per_joint_limit_list_of_another_length_is_named(tmp_path):
 
 # --- workers ----------------------------------------------------------------------------------
 def _base_mass(source) -> float:
-    from ffsm_analysis.parallel import cached_scenario
+    from ffsm_analysis.scenario.parallel import cached_scenario
 
     return float(cached_scenario(source).system.model.inertias[1].mass)
 
 
 def test_worker_processes_build_the_mounted_model():
-    from ffsm_analysis.parallel import ProcessExecutor, scenario_key
+    from ffsm_analysis.scenario.parallel import ProcessExecutor, scenario_key
 
     spec = SpacecraftSpec.parse(ISS_LIKE)
     source = scenario_key(ScenarioSource('paper', CANADARM2.read_text(), 'EE_SSRMS', spec))

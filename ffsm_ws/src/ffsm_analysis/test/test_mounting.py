@@ -18,15 +18,15 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ffsm_analysis.config import build_system
-from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.model import ModelError, load_urdf
-from ffsm_analysis.mounting import (
+from ffsm_analysis.model.description import ModelError, load_urdf
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.model.mounting import (
     SpacecraftSpec,
     light_base_warning,
     mount_urdf,
     read_robot_file,
 )
+from ffsm_analysis.scenario.config import build_system
 
 MODELS = Path(__file__).resolve().parents[1] / 'models'
 CANADARM2 = MODELS / 'SSRMS_Canadarm2.urdf'

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import yaml
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 PKG = Path(__file__).resolve().parents[1]
 CANADARM2 = PKG / 'models' / 'SSRMS_Canadarm2.urdf'
@@ -30,7 +30,7 @@ ENV = separate_domain_env(3)
 def _mount_cmd() -> list[str]:
     script = LIB / 'ffsm_mount'
     return [str(script)] if script.is_file() else [sys.executable, '-m',
-                                                    'ffsm_analysis.mounting']
+                                                    'ffsm_analysis.model.mounting']
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:

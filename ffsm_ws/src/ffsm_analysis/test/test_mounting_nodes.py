@@ -19,11 +19,11 @@ import rclpy
 from rclpy.parameter import Parameter
 from ros_graph import call, ros_graph
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes import ConfigurationError
 from ffsm_analysis.nodes.analysis_node import AnalysisNode
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.msg import PsoSettings
 from ffsm_msgs.srv import CheckPayloadFeasibility, EvaluateMlcc, OptimizeInitialConfiguration
 

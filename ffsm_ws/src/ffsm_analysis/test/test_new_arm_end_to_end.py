@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 from ros_graph import call, ros_graph, run_action
 
-from ffsm_analysis.capacity import evaluate_capacity
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mounting import SpacecraftSpec
-from ffsm_analysis.payload import Payload
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.breakdown import evaluate_capacity
+from ffsm_analysis.model.mounting import SpacecraftSpec
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import PayloadSpec, PsoSettings

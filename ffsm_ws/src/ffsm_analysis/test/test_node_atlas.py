@@ -2,7 +2,7 @@
 core's, feedback, cancel and resume, and requests refused naming the field.
 
 The node runs serially (``max_workers`` 1) on the paper scenario; the equality with the core
-(:func:`ffsm_analysis.atlas.run_atlas`, itself checked against ordinary MLCC tasks in
+(:func:`ffsm_analysis.study.atlas.run_atlas`, itself checked against ordinary MLCC tasks in
 ``test_atlas.py``) is exact: same inputs, same floats.
 """
 
@@ -10,7 +10,7 @@ from builtin_interfaces.msg import Duration
 import pytest
 from ros_graph import Rejected, ros_graph, run_action
 
-from ffsm_analysis.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
+from ffsm_analysis.study.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
 from ffsm_msgs.action import ComputeAtlas
 
 SCENARIO = 'paper'

@@ -8,9 +8,9 @@ from builtin_interfaces.msg import Duration
 import pytest
 from ros_graph import call, ros_graph, run_action
 
-from ffsm_analysis.capacity import evaluate_capacity
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.breakdown import evaluate_capacity
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import BindingConstraint, MlccResult, PsoSettings
 from ffsm_msgs.msg import ConstraintLimits as LimitsMsg
@@ -101,7 +101,7 @@ def test_optimization_result_carries_the_breakdown(ros):
 def test_capacity_vs_duration_service(ros, sc):
     """Payload vs duration through ROS equals the core (duration.py), and the minimum duration
     for a coefficient between the rate-bound 70 s and the attitude-bound 80 s."""
-    from ffsm_analysis.duration import capacity_vs_duration, minimum_duration
+    from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration
     from ffsm_msgs.srv import CapacityVsDuration
 
     req = CapacityVsDuration.Request(durations=[70.0, 80.0, 160.0], payload_lambda=0.572,
@@ -133,7 +133,7 @@ def test_capacity_vs_duration_service(ros, sc):
 def test_time_optimal_timing_service(ros, sc):
     """TOPP-RA through ROS equals the core (time_optimal.py); the returned trajectory, fed back
     as TaskDefinition.ee_trajectory, passes check_payload_feasibility at the same lambda."""
-    from ffsm_analysis.time_optimal import TimeOptimalSettings, time_optimal_timing
+    from ffsm_analysis.capacity.time_optimal import TimeOptimalSettings, time_optimal_timing
     from ffsm_msgs.srv import TimeOptimalTiming
 
     req = TimeOptimalTiming.Request(payload_lambda=0.2, grid_points=200,

@@ -28,13 +28,13 @@ from trajectory_msgs.msg import (
 )
 import yaml
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.describe import describe_robot
-from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.model.scene import robot_description_text
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes.analysis_node import LATCHED
 from ffsm_analysis.nodes.planner_node import TF_QOS, PlannerNode
-from ffsm_analysis.scene import robot_description_text
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.describe import describe_robot
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import ConstraintLimits, MlccResult, PayloadSpec, PsoSettings
 from ffsm_msgs.srv import CheckPayloadFeasibility, DescribeRobot, EvaluateMlcc, PlanMotion

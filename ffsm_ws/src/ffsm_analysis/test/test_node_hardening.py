@@ -13,8 +13,7 @@ from builtin_interfaces.msg import Duration
 import pytest
 from ros_graph import DISCOVERY_S, Rejected, call, ros_graph, run_action, wait_future
 
-from ffsm_analysis import bounds
-from ffsm_analysis.nodes import MAX_MESSAGE, error_message
+from ffsm_analysis.nodes import MAX_MESSAGE, bounds, error_message
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import InitialConfigurationResult, MlccResult, PsoSettings
 from ffsm_msgs.msg import SearchSettings as SearchMsg

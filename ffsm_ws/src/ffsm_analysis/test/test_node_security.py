@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 from ros_graph import Rejected, call, ros_graph, run_action
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes import HARD_DEADLINE_S, UNIQUE_NAME_WAIT_S
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import InitialConfigurationResult, MlccResult, PayloadSpec, PsoSettings

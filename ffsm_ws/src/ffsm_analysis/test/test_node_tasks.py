@@ -11,11 +11,11 @@ from ros_graph import call, ros_graph, run_action
 from test_waypoints import shifted, three_points
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintLimits
-from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.constraints import ConstraintLimits
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes.conversions import sec_to_duration
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import BindingConstraint, MlccResult, PsoSettings

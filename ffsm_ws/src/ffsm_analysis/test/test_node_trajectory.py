@@ -94,8 +94,8 @@ def test_bad_goals_are_rejected_naming_the_field(ros, fields, words):
 def test_a_waypoint_task_is_rejected(ros):
     import numpy as np
 
+    from ffsm_analysis.motion.trajectory import EeTrajectory
     from ffsm_analysis.nodes.trajectory_goal import trajectory_to_msg
-    from ffsm_analysis.trajectory import EeTrajectory
     traj = EeTrajectory(np.array([0.0, 10.0]), np.zeros((2, 3)), np.array([np.eye(3)] * 2))
     goal = _goal()
     goal.task.ee_trajectory = trajectory_to_msg(traj)

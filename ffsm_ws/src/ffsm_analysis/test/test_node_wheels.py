@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from ros_graph import call, ros_graph
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind, ConstraintLimits
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.msg import BindingConstraint, MlccResult
 from ffsm_msgs.msg import ConstraintLimits as LimitsMsg
 from ffsm_msgs.srv import EvaluateMlcc, PlanMotion

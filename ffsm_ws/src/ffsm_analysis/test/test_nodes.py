@@ -13,10 +13,10 @@ from rclpy.parameter import Parameter
 from ros_graph import DISCOVERY_S, call, ros_graph, wait_for
 from trajectory_msgs.msg import JointTrajectory
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes.planner_node import PlannerNode
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 from ffsm_msgs.msg import BindingConstraint, MlccResult, PayloadSpec
 from ffsm_msgs.srv import (
     CheckPayloadFeasibility,

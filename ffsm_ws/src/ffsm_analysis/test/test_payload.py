@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.model import ModelError, build_model, load_description
-from ffsm_analysis.payload import Payload, PayloadError, composite_body, paper_payload
+from ffsm_analysis.model.description import ModelError, build_model, load_description
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.model.payload import Payload, PayloadError, composite_body, paper_payload
 
 YAML_PATH = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.yaml'
 Q_A = np.deg2rad([-43.64, -30.52, -8.78, -80.62, 95.05, -155.86, 53.02])

@@ -5,11 +5,11 @@ import pickle
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import ScenarioSource, load_scenario
-from ffsm_analysis.initial_configuration import evaluate_seed
-from ffsm_analysis.payload import Payload
-from ffsm_analysis.poses import pose_from_vector
-from ffsm_analysis.problem import Problem
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.model.poses import pose_from_vector
+from ffsm_analysis.optimization.initial_configuration import evaluate_seed
+from ffsm_analysis.scenario.config import ScenarioSource, load_scenario
+from ffsm_analysis.scenario.problem import Problem
 
 SCEN = 'variant_base_inertia'
 X_INI = [-4.55, -6.7, 7.85, 1.5, 0.0, -3.0]

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ffsm_analysis.parallel import ProcessExecutor, SerialExecutor, make_executor
-from ffsm_analysis.pso import PsoSettings, particle_swarm
+from ffsm_analysis.optimization.pso import PsoSettings, particle_swarm
+from ffsm_analysis.scenario.parallel import ProcessExecutor, SerialExecutor, make_executor
 
 
 def sphere(x):

@@ -100,7 +100,7 @@ def test_readme_commands_found():
 def _expect(cmd: str, out: str, cwd: Path) -> None:
     """What each README command must answer (besides exit status 0)."""
     if 'ffsm_mount' in cmd:          # files, no node: the written scenario loads and is mounted
-        from ffsm_analysis.config import load_scenario
+        from ffsm_analysis.scenario.config import load_scenario
 
         out_dir = cwd / shlex.split(cmd)[-1]
         sc = load_scenario(next(out_dir.glob('*_mounted.yaml')))

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.redundancy import (
+from ffsm_analysis.motion.redundancy import (
     SCHEMES,
     RedundancyError,
     _minimax_1d,
     _minimax_lp,
     redundancy_resolution,
 )
-from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 pytestmark = pytest.mark.golden          # cross-path comparisons (golden.py, issue #19)
 

@@ -32,8 +32,8 @@ import sys
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.scenario.config import load_scenario
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'doc' / 'redundancy_study.py'
 

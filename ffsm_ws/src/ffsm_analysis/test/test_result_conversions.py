@@ -13,12 +13,12 @@ import sys
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.curves import run_point
-from ffsm_analysis.intervals import contains
+from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg, sweep_to_result
-from ffsm_analysis.sweeps import configuration_sweep
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.study.curves import run_point
+from ffsm_analysis.study.intervals import contains
+from ffsm_analysis.study.sweeps import configuration_sweep
 from ffsm_msgs.action import AnalyzeCapacity
 
 LAM = 0.1
@@ -104,7 +104,7 @@ def test_sweep_to_analyze_capacity_result():
 
 def test_non_finite_results_are_errors_not_zeros(sc):
     """N15: a NaN peak used to be sent as 0.0 (read as 'no torque at all'); now it is an error."""
-    from ffsm_analysis.mlcc import evaluate_mlcc
+    from ffsm_analysis.capacity.mlcc import evaluate_mlcc
     from ffsm_analysis.nodes.conversions import NonFiniteResult, mlcc_to_msg
 
     tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('A')), sc.limits)

@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.free_floating import FreeFloatingManipulator
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.model import ModelError, load_urdf
-from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.model.description import ModelError, load_urdf
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 URDF = Path(__file__).resolve().parents[1] / 'models' / 'smallsat_6dof.urdf'
 
@@ -90,7 +90,7 @@ def test_placeholder_limits_are_unbounded_with_a_note():
 
 def test_base_override_is_the_labelled_variant(tmp_path):
     """``model.base`` overrides the spacecraft: inertia x100 by value == the variant scenario."""
-    from ffsm_analysis.config import share_dir
+    from ffsm_analysis.scenario.config import share_dir
 
     paper = share_dir() / 'config' / 'paper.yaml'
     (tmp_path / 'stiff.yaml').write_text(

@@ -15,11 +15,11 @@ import time
 import numpy as np
 import pytest
 
-from ffsm_analysis.bounds import BoundError, RequestBounds
-from ffsm_analysis.model import ModelError, build_model_from_urdf
-from ffsm_analysis.outputs import OutputPathError, output_target, resolve_output_dir
-from ffsm_analysis.parallel import EvaluationCanceled, ProcessExecutor, SerialExecutor
-from ffsm_analysis.pso import particle_swarm
+from ffsm_analysis.model.description import ModelError, build_model_from_urdf
+from ffsm_analysis.nodes.bounds import BoundError, RequestBounds
+from ffsm_analysis.optimization.pso import particle_swarm
+from ffsm_analysis.scenario.parallel import EvaluationCanceled, ProcessExecutor, SerialExecutor
+from ffsm_analysis.study.outputs import OutputPathError, output_target, resolve_output_dir
 
 URDF = Path(__file__).resolve().parents[1] / 'models' / 'paper_7dof.urdf'
 
@@ -155,7 +155,7 @@ def _alive(pid: int) -> bool:
 def test_workers_die_with_a_killed_parent(tmp_path):
     script = textwrap.dedent(f'''
         import os, time
-        from ffsm_analysis.parallel import ProcessExecutor
+        from ffsm_analysis.scenario.parallel import ProcessExecutor
         ex = ProcessExecutor(2)
         futures = [ex._pool.submit(time.sleep, 1.0) for _ in range(2)]
         [f.result() for f in futures]
@@ -212,7 +212,7 @@ def test_a_stopped_worker_dies_with_its_parent(tmp_path):
     parent-death signal (SIGKILL) ends it when the node is killed."""
     script = textwrap.dedent(f'''
         import os, signal, time
-        from ffsm_analysis.parallel import ProcessExecutor
+        from ffsm_analysis.scenario.parallel import ProcessExecutor
         ex = ProcessExecutor(1)
         ex._pool.submit(time.sleep, 0.5).result()
         pid = list(ex._pool._processes)[0]

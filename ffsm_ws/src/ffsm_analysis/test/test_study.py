@@ -13,9 +13,15 @@ import pickle
 import numpy as np
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.curves import (
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.cli.study import main
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.optimization.initial_configuration import solve_seed
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.parallel import ProcessExecutor
+from ffsm_analysis.study.curves import (
     STATUSES,
     ConstraintCurves,
     CurvePoint,
@@ -30,26 +36,20 @@ from ffsm_analysis.curves import (
     lambda_grid,
     run_point,
 )
-from ffsm_analysis.figures import (
+from ffsm_analysis.study.figures import (
     plot_attainable,
     plot_constraint_curves,
     plot_inertia_sensitivity,
     plot_pso_history,
 )
-from ffsm_analysis.initial_configuration import solve_seed
-from ffsm_analysis.intervals import contains
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.parallel import ProcessExecutor
-from ffsm_analysis.payload import Payload
-from ffsm_analysis.results_io import jsonable, write_sweep_outputs
-from ffsm_analysis.study import main
-from ffsm_analysis.sweeps import (
+from ffsm_analysis.study.intervals import contains
+from ffsm_analysis.study.results_io import jsonable, write_sweep_outputs
+from ffsm_analysis.study.sweeps import (
     ConfigurationRecord,
     configuration_sweep,
     evaluate_configuration,
     random_seeds,
 )
-from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'variant_base_inertia'
 FAST = {'dt': 0.5}

@@ -14,17 +14,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.duration import minimum_duration, time_scaled
-from ffsm_analysis.mlcc import check_feasibility
-from ffsm_analysis.time_optimal import (
+from ffsm_analysis.capacity.duration import minimum_duration, time_scaled
+from ffsm_analysis.capacity.mlcc import check_feasibility
+from ffsm_analysis.capacity.time_optimal import (
     FreeFloatingDynamics,
     TimeOptimalSettings,
     time_optimal_timing,
 )
-from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
-from ffsm_analysis.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.scenario.config import load_scenario
 
 
 @pytest.fixture(scope='module')

@@ -6,13 +6,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.estimates import base_rotation_estimate
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.reference import reference_mlcc, reference_run
-from ffsm_analysis.tracking import TrackingMode, TrajectoryTracker
-from ffsm_analysis.trajectory import CartesianPath, TaskError, TrapezoidalProfile
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.capacity.reference import reference_mlcc, reference_run
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.estimates import base_rotation_estimate
+from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion.trajectory import CartesianPath, TaskError, TrapezoidalProfile
+from ffsm_analysis.scenario.config import load_scenario
 
 pytestmark = pytest.mark.golden          # cross-path comparisons (golden.py, issue #19)
 

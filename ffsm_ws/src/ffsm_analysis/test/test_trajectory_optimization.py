@@ -1,7 +1,7 @@
 """Maximum-payload trajectory between two poses (issue #21, item 3).
 
 Independent evidence: finite differences of the parametric path (the knot velocities), the
-straight line of :class:`~ffsm_analysis.trajectory.CartesianPath` (a second formulation of
+straight line of :class:`~ffsm_analysis.motion.trajectory.CartesianPath` (a second formulation of
 ``x = 0``), the ordinary MLCC search of a fresh tracker (the result reproduces its lambda_max),
 and momentum conservation's prediction that a path sweeping less area about the system CoM
 disturbs the base less (the attitude ceiling moves).
@@ -14,13 +14,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.constraints import ConstraintKind
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.parallel import EvaluationCanceled, SerialExecutor
-from ffsm_analysis.tracking import TrajectoryTracker
-from ffsm_analysis.trajectory import CartesianPath, TaskError, TrapezoidalProfile
-import ffsm_analysis.trajectory_optimization as topt
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.constraints import ConstraintKind
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.motion.trajectory import CartesianPath, TaskError, TrapezoidalProfile
+import ffsm_analysis.optimization.trajectory_optimization as topt
+from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.parallel import EvaluationCanceled, SerialExecutor
 
 
 @pytest.fixture(scope='module')
@@ -200,8 +200,8 @@ def test_cancel_stops_within_one_evaluation(case_b):
 def test_process_pool_gives_the_serial_result(case_b):
     """Workers rebuild the system from the problem's source: the same optimum as serial, on a
     process pool and on a Dask cluster of worker processes (issue #21, item 5)."""
-    from ffsm_analysis.parallel import DaskExecutor, ProcessExecutor
-    from ffsm_analysis.problem import Problem
+    from ffsm_analysis.scenario.parallel import DaskExecutor, ProcessExecutor
+    from ffsm_analysis.scenario.problem import Problem
 
     sc, q, task, space = case_b
     small = dataclasses.replace(space, harmonics=1)

@@ -10,8 +10,8 @@ import re
 
 import pytest
 
-from ffsm_analysis import kernel
-from ffsm_analysis.constraints import FAMILY_CLASSES, ConstraintKind
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.constraints import FAMILY_CLASSES, ConstraintKind
 from ffsm_msgs.msg import BindingConstraint
 
 KERNEL_SOURCE = Path(__file__).resolve().parents[2] / 'ffsm_kernel' / 'src' / 'kernel.cpp'

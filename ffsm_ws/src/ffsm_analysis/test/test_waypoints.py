@@ -4,11 +4,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffsm_analysis.config import load_scenario, parse_trajectory
-from ffsm_analysis.mlcc import evaluate_mlcc
-from ffsm_analysis.problem import Problem
-from ffsm_analysis.tracking import TrajectoryTracker
-from ffsm_analysis.trajectory import CartesianPath, EeTrajectory, TaskError
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.motion.trajectory import CartesianPath, EeTrajectory, TaskError
+from ffsm_analysis.scenario.config import load_scenario, parse_trajectory
+from ffsm_analysis.scenario.problem import Problem
 
 
 @pytest.fixture(scope='module')
@@ -116,7 +116,7 @@ def test_tracking_follows_the_trajectory_and_mlcc_covers_it(sc):
 def test_yaml_trajectory_and_problem_ik_target(sc):
     q = sc.configuration('A')
     traj = three_points(sc, q)
-    from ffsm_analysis.poses import vector_from_pose
+    from ffsm_analysis.model.poses import vector_from_pose
 
     points = [{'time': float(t), 'pose': vector_from_pose(traj.pose(i)).tolist()}
               for i, t in enumerate(traj.times)]

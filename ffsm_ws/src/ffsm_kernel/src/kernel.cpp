@@ -1,4 +1,4 @@
-// ffsm_kernel: one open-loop pose-tracking run of ffsm_analysis/tracking.py, compiled (issue #13).
+// ffsm_kernel: one open-loop pose-tracking run of ffsm_analysis/motion/tracking.py, compiled (issue #13).
 //
 // One translation unit.  Motion::track does per sample i of a TrajectoryTracker run (tracking
 // mode 1, feedback gain 0, zero momentum, minimum-norm redundancy resolution) what the Python
@@ -10,7 +10,7 @@
 //   qddot = (qdot_i - qdot_{i-1}) / dt, base acceleration from the base rows of the free-floating
 //   dynamics, tau = the joint rows (the Python checker's formula), q <- integrate(q, v dt),
 //   Phi_b(t_{i+1}) = ZYX Euler angles of R_b0^T R_b,
-// then the constraint families (Checks, built from ffsm_analysis.constraints) in the paper's
+// then the constraint families (Checks, built from ffsm_analysis.motion.constraints) in the paper's
 // order.  With early exit the run ends at the sample of the first violation, as the Python loop
 // does (its block checks find the same sample), so the violation and the arrays are its own.
 // The pinocchio::Model is the live pin.Model of the Python side (payload fused by
@@ -90,7 +90,7 @@ Model * model_from(const py::handle & obj)
   return static_cast<Model *>(p);
 }
 
-// One constraint family of ffsm_analysis.constraints: a quantity of the sample (joint rates,
+// One constraint family of ffsm_analysis.motion.constraints: a quantity of the sample (joint rates,
 // joint angles q_{i+1}, base Euler angles Phi_b(t_{i+1}), joint torques, |w_b|), checked on its
 // magnitude (|x| - hi) or its range (max(x - hi, lo - x)).
 enum Quantity : int { QDOT = 0, Q = 1, EULER = 2, TAU = 3, BASE_RATE = 4 };
@@ -332,7 +332,7 @@ private:
 
 PYBIND11_MODULE(_ffsm_kernel, m)
 {
-  m.doc() = "Compiled open-loop pose-tracking run of ffsm_analysis.tracking (motion and checks)";
+  m.doc() = "Compiled open-loop pose-tracking run of ffsm_analysis.motion.tracking (motion and checks)";
   m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION)
                             + "." + std::to_string(EIGEN_MINOR_VERSION);
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;

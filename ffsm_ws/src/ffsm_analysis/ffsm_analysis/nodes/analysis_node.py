@@ -14,7 +14,7 @@ motion.
 
 Model: parameters ``scenario``, ``robot_description``, ``end_effector_frame`` and the mount
 (``spacecraft_mass``, ``spacecraft_com``, ``spacecraft_inertia``, ``mount_xyz``, ``mount_rpy``:
-:mod:`ffsm_analysis.mounting`); the model's warnings (``Scenario.warnings``) are logged and
+:mod:`ffsm_analysis.model.mounting`); the model's warnings (``Scenario.warnings``) are logged and
 copied into every result's ``warnings``.  A configuration that cannot be used ends the node
 with one line (:class:`~ffsm_analysis.nodes.ConfigurationError`).
 
@@ -49,6 +49,38 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_capacity
+from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
+from ffsm_analysis.capacity.mlcc import Binding, check_feasibility
+from ffsm_analysis.capacity.time_optimal import time_optimal_timing
+from ffsm_analysis.model.mounting import SpacecraftSpec
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.ik import solve_initial_configuration
+from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
+from ffsm_analysis.nodes import (
+    ConfigurationError,
+    Deadline,
+    error_boundary,
+    error_message,
+    freeze_parameters,
+    in_response,
+    in_result,
+    spin,
+)
+from ffsm_analysis.nodes import conversions as cv
+from ffsm_analysis.nodes import trajectory_goal as tg
+from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
+from ffsm_analysis.optimization.initial_configuration import optimize_initial_configuration
+from ffsm_analysis.optimization.trajectory_optimization import optimize_trajectory
+from ffsm_analysis.scenario.config import ScenarioSource
+from ffsm_analysis.scenario.describe import describe_robot
+from ffsm_analysis.scenario.parallel import make_executor
+from ffsm_analysis.scenario.problem import Problem
+from ffsm_analysis.study.atlas import AtlasSpec, run_atlas
+from ffsm_analysis.study.curves import lambda_grid
+from ffsm_analysis.study.outputs import default_output_root, output_target
+from ffsm_analysis.study.results_io import write_sweep_outputs
+from ffsm_analysis.study.sweeps import configuration_sweep
 from ffsm_msgs.action import AnalyzeCapacity, ComputeAtlas, OptimizeTrajectory
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import (
@@ -66,39 +98,6 @@ from ffsm_msgs.srv import (
     SolveInitialConfiguration,
     TimeOptimalTiming,
 )
-
-from .. import kernel
-from ..atlas import AtlasSpec, run_atlas
-from ..bounds import RequestBounds, capacity_runs, search_runs
-from ..capacity import DEFAULT_NEAR_SINGULAR, evaluate_capacity
-from ..config import ScenarioSource
-from ..curves import lambda_grid
-from ..describe import describe_robot
-from ..duration import capacity_vs_duration, minimum_duration, time_scaled
-from ..ik import solve_initial_configuration
-from ..initial_configuration import optimize_initial_configuration
-from ..mlcc import Binding, check_feasibility
-from ..mounting import SpacecraftSpec
-from ..outputs import default_output_root, output_target
-from ..parallel import make_executor
-from ..problem import Problem
-from ..results_io import write_sweep_outputs
-from ..sweeps import configuration_sweep
-from ..time_optimal import time_optimal_timing
-from ..tracking import RunCanceled, TrajectoryTracker
-from ..trajectory_optimization import optimize_trajectory
-from . import (
-    ConfigurationError,
-    Deadline,
-    error_boundary,
-    error_message,
-    freeze_parameters,
-    in_response,
-    in_result,
-    spin,
-)
-from . import conversions as cv
-from . import trajectory_goal as tg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

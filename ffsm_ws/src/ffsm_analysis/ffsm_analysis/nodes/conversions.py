@@ -21,6 +21,19 @@ from trajectory_msgs.msg import (
     MultiDOFJointTrajectoryPoint,
 )
 
+from ffsm_analysis.capacity.mlcc import MlccResult as CoreMlcc
+from ffsm_analysis.capacity.mlcc import SearchSettings
+from ffsm_analysis.capacity.time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
+from ffsm_analysis.model.payload import Payload, PayloadError
+from ffsm_analysis.model.poses import displaced, pose_text
+from ffsm_analysis.motion.attitude_control import BaseControl
+from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits, index_name
+from ffsm_analysis.motion.ik import solve_initial_configuration
+from ffsm_analysis.motion.redundancy import SCHEMES
+from ffsm_analysis.motion.tracking import TrackingMode, TrackingResult, TrackingTask
+from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.nodes.bounds import RequestBounds
+from ffsm_analysis.scenario.config import Scenario, base_control_of
 from ffsm_msgs.msg import (
     BindingConstraint,
     ConstraintCapacity,
@@ -31,22 +44,8 @@ from ffsm_msgs.msg import (
     TaskDefinition,
 )
 
-from ..attitude_control import BaseControl
-from ..bounds import RequestBounds
-from ..config import Scenario, base_control_of
-from ..constraints import ConstraintKind, ConstraintLimits, index_name
-from ..ik import solve_initial_configuration
-from ..mlcc import MlccResult as CoreMlcc
-from ..mlcc import SearchSettings
-from ..payload import Payload, PayloadError
-from ..poses import displaced, pose_text
-from ..redundancy import SCHEMES
-from ..time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
-from ..tracking import TrackingMode, TrackingResult, TrackingTask
-from ..trajectory import EeTrajectory, TaskError
-
 if TYPE_CHECKING:
-    from ..sweeps import SweepResult
+    from ffsm_analysis.study.sweeps import SweepResult
 
 
 class RequestError(ValueError):
@@ -397,7 +396,8 @@ def finish_goal(fields: dict[str, Any], scenario: Scenario, start: pin.SE3) -> d
     """Resolve the goal of :func:`task_fields_from_msg` fields against the start pose.
 
     Pops ``ee_displacement``: with one, x_e_des = the displacement applied to ``start``
-    (:func:`~ffsm_analysis.poses.displaced`).  The goal of a straight-line task must be within
+    (:func:`~ffsm_analysis.model.poses.displaced`).  The goal of a straight-line task must be
+    within
     the arm's reach (the error gives the start pose).  Returns ``fields`` (TrackingTask keywords).
     """
     disp = fields.pop('ee_displacement', None)
@@ -884,7 +884,7 @@ def _limit(x: float) -> float:
 
 
 def describe_request(request: Any, scenario: Scenario) -> dict[str, Any]:
-    """Keyword arguments of :func:`~ffsm_analysis.describe.describe_robot` from a request."""
+    """Keyword arguments of :func:`~.describe.describe_robot` from a request."""
     if len(request.named_configuration) > MAX_NAME_LENGTH:
         raise RequestError(f'named_configuration: at most {MAX_NAME_LENGTH} characters')
     bp = _optional(request.base_pose, 'base_pose')
@@ -894,7 +894,7 @@ def describe_request(request: Any, scenario: Scenario) -> dict[str, Any]:
 
 
 def describe_to_response(s: Any, response: Any) -> Any:
-    """:class:`~ffsm_analysis.describe.RobotSummary` -> the fields of a DescribeRobot response."""
+    """:class:`~.describe.RobotSummary` -> the fields of a DescribeRobot response."""
     from ffsm_msgs.msg import JointDescription
 
     response.error_code = 0
@@ -974,7 +974,7 @@ def motion_from_msg(motion: MotionPlan, joint_names: list[str], max_points: int
 # --- capacity atlas (issue #24) --------------------------------------------------------------
 def atlas_grid_from_goal(goal: Any, max_offset: float) -> Any:
     """GoalGrid of a ComputeAtlas goal; offsets and radii within ``max_offset`` m (2x reach)."""
-    from ..atlas import AtlasError, GoalGrid
+    from ffsm_analysis.study.atlas import AtlasError, GoalGrid
 
     kind = str(goal.grid_kind) or 'box'
     if kind == 'box':

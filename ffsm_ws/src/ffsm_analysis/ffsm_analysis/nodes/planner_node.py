@@ -47,26 +47,31 @@ from std_msgs.msg import ColorRGBA, String
 from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ffsm_msgs.msg import MlccResult, MotionPlan
-from ffsm_msgs.srv import PlanMotion
-
-from .. import kernel
-from ..config import ScenarioSource
-from ..link_tree import LinkTree
-from ..mlcc import check_feasibility
-from ..outputs import default_output_root, output_target
-from ..plan_check import MOMENTUM_TOLERANCE, momentum_drift
-from ..scene import motion_scene, robot_description_text
-from ..tracking import RunCanceled, TrajectoryTracker
-from . import ConfigurationError, Deadline, error_message, freeze_parameters, spin
-from . import conversions as cv
-from .analysis_node import (
+from ffsm_analysis.capacity.mlcc import check_feasibility
+from ffsm_analysis.model.link_tree import LinkTree
+from ffsm_analysis.model.scene import motion_scene, robot_description_text
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.plan_check import MOMENTUM_TOLERANCE, momentum_drift
+from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
+from ffsm_analysis.nodes import (
+    ConfigurationError,
+    Deadline,
+    error_message,
+    freeze_parameters,
+    spin,
+)
+from ffsm_analysis.nodes import conversions as cv
+from ffsm_analysis.nodes.analysis_node import (
     LATCHED,
     declare_bounds,
     declare_spacecraft,
     error_kind,
     load_node_scenario,
 )
+from ffsm_analysis.scenario.config import ScenarioSource
+from ffsm_analysis.study.outputs import default_output_root, output_target
+from ffsm_msgs.msg import MlccResult, MotionPlan
+from ffsm_msgs.srv import PlanMotion
 
 # tf2_ros' broadcaster profiles: /tf a stream, /tf_static latched.
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -388,7 +393,7 @@ class PlannerNode(Node):
     def record(self, folder: Path, motion: MotionPlan, markers: MarkerArray,
                t0_ns: int) -> Path:
         """Write the motion (trajectories, markers, model, sampled states) as an MCAP bag."""
-        from .bag import write_bag
+        from ffsm_analysis.nodes.bag import write_bag
 
         k = 0
         while (folder / f'motion_{k:03d}').exists():

@@ -13,21 +13,21 @@ from typing import Any
 
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..bounds import RequestBounds, capacity_runs, search_runs
-from ..config import Scenario
-from ..constraints import ConstraintLimits
-from ..mlcc import SearchSettings
-from ..payload import Payload
-from ..tracking import TrackingTask
-from ..trajectory import EeTrajectory, TaskError
-from ..trajectory_optimization import (
+from ffsm_analysis.capacity.mlcc import SearchSettings
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion.constraints import ConstraintLimits
+from ffsm_analysis.motion.tracking import TrackingTask
+from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.nodes import conversions as cv
+from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
+from ffsm_analysis.optimization.trajectory_optimization import (
     METHODS,
     PathSpace,
     TrajectoryOptimizationResult,
     TrajectorySearch,
     space_for_task,
 )
-from . import conversions as cv
+from ffsm_analysis.scenario.config import Scenario
 
 END_EFFECTOR = 'end_effector'
 DEFAULTS = {'budget': 600, 'seed': 1, 'harmonics': 2, 'knots': 21}

@@ -34,7 +34,7 @@ def main() -> None:
     import numpy as np
     import pinocchio as pin
 
-    from ffsm_analysis.config import load_scenario
+    from ffsm_analysis.scenario.config import load_scenario
 
     scenarios = {n: load_scenario(n) for n in golden.SCENARIOS}
     ref = golden.load_5f8875d()

@@ -1,0 +1,285 @@
+"""Maximum load-carrying capacity by repeated line search (Section 3.3, Fig. 2, Eqs. 14-21).
+
+The search is written against a ``evaluate(lam) -> Evaluation`` callable so that it can be tested
+on synthetic constraint functions and used with the tracking simulation alike:
+
+* D = 1: from ``lambda_0 = lambda_upper`` (normally 1; above 1 asks for capacity beyond the
+  nominal payload) downward with step ``d_lambda`` until a feasible coefficient is met; none
+  down to 0 -> "incompetent"; feasible at ``lambda_upper`` -> nothing binds up to it;
+* D = 2, 3, ...: in the bracket [lambda(p_{D-1}), lambda(p_{D-1} - 1)] (feasible below,
+  infeasible above) with step ``2^-(D-1) d_lambda`` downward from the infeasible end;
+* stop when the newest feasible coefficient lies in S_1 and S_2 (within the Eq. 21 tolerances
+  of a constraint boundary), or after ``max_refinements`` refinements.
+
+S_2 is ambiguous in the paper: Eq. 21 is a disjunction over *all* constraints, so a constraint that
+sits near its limit at every lambda (e.g. a joint rate of 0.96 deg/s against 1 deg/s at lambda = 0)
+would end the search at the first feasible point however far the feasible region extends above
+it.  ``near_boundary(best, upper)`` therefore tests S_2 on the constraint violated at the
+infeasible end of the bracket, the one whose boundary the bracket straddles (``mlcc.py``
+:func:`evaluate_mlcc`); the synthetic form used in tests is the plain flag of :class:`Evaluation`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import math
+import time
+from typing import Any, NamedTuple
+
+from ffsm_analysis.motion.constraints import ConstraintKind, index_name
+
+
+@dataclass
+class Evaluation:
+    """Outcome of one coefficient: feasible (S_1), near a boundary (S_2), and any detail."""
+
+    lam: float
+    feasible: bool
+    near_boundary: bool
+    detail: Any = None
+
+
+@dataclass
+class SearchSettings:
+    """Initial step d_lambda, maximum refinements D_max - 1 and the start value lambda_0."""
+
+    initial_step: float = 0.02
+    max_refinements: int = 15
+    lambda_upper: float = 1.0
+
+    def validated(self) -> SearchSettings:
+        """Check ranges; raise ``ValueError`` naming the field."""
+        if not (0.0 < self.initial_step <= 1.0):
+            raise ValueError(f'search.initial_step: must be in (0, 1], got {self.initial_step}')
+        if not (0 <= int(self.max_refinements) <= 60):
+            raise ValueError('search.max_refinements: must be in [0, 60]')
+        if not (math.isfinite(self.lambda_upper) and self.lambda_upper > 0.0):
+            raise ValueError(f'search.lambda_upper: must be finite and > 0, got '
+                             f'{self.lambda_upper}')
+        return self
+
+
+@dataclass
+class SearchResult:
+    """lambda_max and the search trace."""
+
+    competent: bool
+    lambda_max: float
+    best: Evaluation | None
+    evaluations: int
+    refinements: int
+    converged: bool                      # final feasible point satisfies Eq. 21
+    trace: list[Evaluation] = field(default_factory=list)
+    compute_time: float = 0.0
+
+
+def repeated_line_search(
+        evaluate: Callable[[float], Evaluation], settings: SearchSettings | None = None,
+        near_boundary: Callable[[Evaluation, Evaluation], bool] | None = None) -> SearchResult:
+    """Largest feasible payload coefficient in [0, lambda_upper] (Section 3.3).
+
+    ``near_boundary(best, upper)`` decides S_2 for the feasible ``best`` given the infeasible
+    bracket end ``upper``; by default ``best.near_boundary``.
+    """
+    st = (settings or SearchSettings()).validated()
+    near = near_boundary or (lambda best, upper: best.near_boundary)
+    t0 = time.perf_counter()
+    trace: list[Evaluation] = []
+
+    def ev(lam: float) -> Evaluation:
+        e = evaluate(lam)
+        trace.append(e)
+        return e
+
+    def done(competent: bool, best: Evaluation | None, refinements: int,
+             converged: bool) -> SearchResult:
+        return SearchResult(competent, best.lam if best else 0.0, best, len(trace), refinements,
+                            converged, trace, time.perf_counter() - t0)
+
+    # D = 1: coarse descent from lambda_0.
+    step = st.initial_step
+    k = 0
+    upper: Evaluation | None = None
+    best = None
+    while True:
+        lam = max(st.lambda_upper - k * step, 0.0)
+        e = ev(lam)
+        if e.feasible:
+            best = e
+            break
+        if lam <= 0.0:
+            return done(False, None, 0, False)
+        upper = e
+        k += 1
+    if upper is None:
+        return done(True, best, 0, True)        # feasible at lambda_0: the full payload
+    if near(best, upper):
+        return done(True, best, 0, True)
+    # D >= 2: refine inside [best, upper] with halved steps.
+    for d in range(1, st.max_refinements + 1):
+        step = st.initial_step * 2.0 ** (-d)
+        lam = upper.lam - step
+        while lam > best.lam + 1e-15:
+            e = ev(lam)
+            if e.feasible:
+                best = e
+                break
+            upper = e
+            lam -= step
+        if near(best, upper):
+            return done(True, best, d, True)
+    return done(True, best, st.max_refinements, False)
+
+
+class Binding(NamedTuple):
+    """The constraint that limits lambda_max: kind, joint/axis index, time (s), value, limit (SI).
+
+    ``Binding.none()`` when nothing binds up to ``lambda_upper`` (the search was feasible at its
+    start): never a made-up constraint.
+    """
+
+    kind: ConstraintKind
+    index: int
+    time: float
+    value: float
+    limit: float
+
+    @classmethod
+    def none(cls) -> Binding:
+        """No constraint binds (kind NONE, index -1, nan values)."""
+        return cls(ConstraintKind.NONE, -1, math.nan, math.nan, math.nan)
+
+    @classmethod
+    def of(cls, items: tuple) -> Binding:
+        """From a ``(kind, index, time, value, limit)`` tuple or a Violation-like object."""
+        if hasattr(items, 'kind'):
+            items = (items.kind, items.index, items.time, items.value, items.limit)
+        kind, index, t, value, limit = items
+        return cls(ConstraintKind(int(kind)), int(index), float(t), float(value), float(limit))
+
+
+class RunOutcome(NamedTuple):
+    """What the search keeps of a tracking run it no longer needs in full."""
+
+    feasible: bool
+    violation: Any
+
+
+@dataclass
+class MlccResult:
+    """MLCC of one task and joint path (Eqs. 15-16) with the motion at lambda_max."""
+
+    competent: bool
+    lambda_max: float
+    payload_mass: float                  # kg, m_MLCC = lambda_max m_load
+    payload_inertia: Any                 # 3x3 kg m^2, I_MLCC = diag(c(lambda_max)) I_load
+    binding: Binding                     # (ConstraintKind, index, time, value, limit)
+    tau_max: float                       # N m
+    phi_b_max: float                     # rad
+    motion: Any                          # TrackingResult at lambda_max (or at 0 if incompetent)
+    evaluations: int
+    refinements: int
+    converged: bool
+    compute_time: float                  # s
+    trace: list[Evaluation] = field(default_factory=list)
+    lambda_upper: float = 1.0            # the search's start value (capacity asked up to)
+    family_limits: list[Any] | None = None    # capacity.FamilyCapacity per family, if computed
+    singularity: Any = None              # capacity.SingularityReport, if computed
+
+    @property
+    def wheel_momentum_peak(self) -> Any:
+        """(3,) peak |h_w,i| of the motion at lambda_max per base axis (N m s; issue #22)."""
+        return self.motion.wheel_momentum_peak
+
+    def summary(self, joint_names: list[str] | None = None) -> str:
+        """One line for people: lambda_max, mass, binding, and the next family's limit."""
+        head = (f'lambda_max {self.lambda_max:.4f} ({self.payload_mass / 1e3:.4g} t)'
+                if self.competent else 'incompetent (infeasible even without payload)')
+        b = self.binding
+        if b.kind == ConstraintKind.NONE:
+            return f'{head}: no constraint binds up to lambda_upper {self.lambda_upper:g}'
+        name = index_name(b.kind, b.index, list(joint_names or []))
+        text = f'{head}, bound by {b.kind.name.lower()}' + (f' {name}' if name else '')
+        if math.isfinite(b.time):
+            text += f' at t = {b.time:.1f} s'
+        others = sorted((c for c in self.family_limits or () if c.binds and c.kind != b.kind),
+                        key=lambda c: c.lambda_limit)
+        if others:
+            text += f'; next: {others[0].name} at lambda {others[0].lambda_limit:.4f}'
+        if self.singularity is not None and self.singularity.near_singular:
+            text += (f'; near-singular J* (sigma_min {self.singularity.min_singular_value:.3g}'
+                     f' < {self.singularity.threshold:g})')
+        return text
+
+
+def evaluate_mlcc(tracker: Any, payload: Any,
+                  settings: SearchSettings | None = None,
+                  complete_motion: bool = True,
+                  cancel: Callable[[], bool] | None = None) -> MlccResult:
+    """MLCC of ``tracker``'s task for ``payload`` (Fig. 2): line search over tracking runs.
+
+    The motion of an incompetent task (infeasible even at lambda = 0) is, with
+    ``complete_motion``, the whole path at lambda = 0 (one more run without early exit) rather
+    than the prefix up to the first violation; its ``complete``/``feasible`` say what it is.
+    ``cancel`` is handed to every run (``tracking.RunCanceled`` ends the search).
+    """
+    kept: list[Evaluation] = []
+
+    def evaluate(lam: float) -> Evaluation:
+        r = tracker.simulate(payload, lam, early_exit=True, cancel=cancel)
+        e = Evaluation(lam, r.feasible, r.feasible and r.near_boundary(), r)
+        # Memory stays bounded by two motions: only the newest run and the newest feasible one
+        # keep their arrays; the others keep what the search reads (feasible, violation).
+        if e.feasible:
+            for old in kept:
+                old.detail = RunOutcome(old.detail.feasible, old.detail.violation)
+            kept[:] = [e]
+        else:
+            for old in kept[1:]:
+                old.detail = RunOutcome(old.detail.feasible, old.detail.violation)
+            kept[:] = kept[:1] + [e]
+        return e
+
+    def near(best: Evaluation, upper: Evaluation) -> bool:
+        v = upper.detail.violation
+        if v is None:
+            return best.near_boundary
+        return best.detail.near_boundary(v.kind, v.index)
+
+    sr = repeated_line_search(evaluate, settings, near)
+    motion = sr.best.detail if sr.best is not None else sr.trace[-1].detail
+    lam = sr.lambda_max
+    # Binding constraint: the one violated at the smallest infeasible lambda above lambda_max
+    # (it keeps the payload from growing), reported with its worst value at lambda_max.
+    above = [e for e in sr.trace if not e.feasible and e.lam > lam]
+    if not sr.competent:
+        if complete_motion and not motion.complete:
+            motion = tracker.simulate(payload, 0.0, early_exit=False, cancel=cancel)
+        binding = Binding.of(motion.violation)
+    elif not above:
+        binding = Binding.none()          # feasible at lambda_upper: nothing binds up to it
+    elif above[-1].detail.violation is not None:
+        v = min(above, key=lambda e: e.lam).detail.violation
+        binding = Binding.of(motion.peak(v.kind, v.index))
+    else:
+        binding = Binding.of(motion.binding())
+    return MlccResult(
+        competent=sr.competent, lambda_max=lam, payload_mass=payload.mass_of(lam),
+        payload_inertia=payload.inertia_matrix_of(lam), binding=binding,
+        tau_max=motion.tau_max, phi_b_max=motion.phi_b_max, motion=motion,
+        evaluations=sr.evaluations, refinements=sr.refinements, converged=sr.converged,
+        compute_time=sr.compute_time, trace=sr.trace,
+        lambda_upper=(settings or SearchSettings()).lambda_upper)
+
+
+def check_feasibility(tracker: Any, payload: Any, lam: float,
+                      cancel: Callable[[], bool] | None = None) -> Any:
+    """Feasibility of one known payload with full constraint margins.
+
+    ``lam`` >= 0 is the payload coefficient (> 1: beyond the nominal payload); ``cancel`` as
+    for :meth:`TrajectoryTracker.simulate`.
+    """
+    if not (math.isfinite(lam) and lam >= 0.0):
+        raise ValueError(f'lambda: payload coefficient must be finite and >= 0, got {lam}')
+    return tracker.simulate(payload, lam, early_exit=False, cancel=cancel)

@@ -1,0 +1,661 @@
+"""Continuous Cartesian tracking by velocity-level inverse kinematics (Section 3.1, Eqs. 10-13).
+
+At each sample i (t_i = i dt) with state (q_i, base pose_i):
+
+1. ``J*`` and ``J_bm`` from the mass matrix and EE Jacobian (Eqs. 3-4);
+2. ``qdot_i`` solving ``A qdot = b`` (Eq. 10): the rows come from the tracking mode
+   (:mod:`ffsm_analysis.motion.tracking_modes`), the solution from the redundancy resolution
+   (:mod:`ffsm_analysis.motion.redundancy`; the paper's minimum-norm ``A^+ b`` by default);
+3. ``q_{i+1} = q_i + qdot_i dt`` (Eq. 11); the base twist ``J_bm qdot_i`` (Eq. 12) is integrated
+   on SE(3) (Eq. 13, exponential map instead of adding Euler angles);
+4. base attitude ``Phi_b`` = ZYX Euler angles of ``R_b0^T R_b``;
+5. joint torques by free-floating inverse dynamics with ``qddot_i = (qdot_i - qdot_{i-1}) / dt``.
+
+The path is the paper's straight line or a waypoint trajectory
+(:mod:`ffsm_analysis.motion.trajectory`).
+With wheels holding or controlling the base attitude (``TrackingTask.base_control``, issue #22,
+:mod:`ffsm_analysis.motion.attitude_control`) step 1 uses the held base's map (w_b = 0) or the
+stored
+momentum h_w as a drift twist, and step 5 includes the wheels' torque on the base.
+Constraints (:mod:`ffsm_analysis.motion.constraints`) are checked in the paper's order
+J* -> qdot -> q -> Phi_b -> tau (Section 3.3 (4)), then the optional base rate and end-effector
+error, and the simulation stops at the first violation when ``early_exit`` is set.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+from ffsm_analysis.model.free_floating import LWA, FreeFloatingManipulator
+from ffsm_analysis.model.payload import Payload
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.attitude_control import (
+    FREE_FLOATING,
+    BaseControl,
+    hold_base_map,
+    hold_drift,
+    hold_wheel_momentum,
+    rotation_vector,
+    wheel_reaction_rows,
+)
+from ffsm_analysis.motion.constraints import (
+    AXIS_NAMES,
+    Constraint,
+    ConstraintKind,
+    ConstraintLimits,
+    Violation,
+    family_of,
+)
+from ffsm_analysis.motion.redundancy import redundancy_resolution
+from ffsm_analysis.motion.tracking_modes import (
+    ModeRows,
+    PoseTracking,
+    PositionAndBaseAttitude,
+    TrackingMode,
+)
+from ffsm_analysis.motion.trajectory import (
+    CartesianPath,
+    EeTrajectory,
+    SmoothStepProfile,
+    TaskError,
+    TrapezoidalProfile,
+    attitude_profile,
+)
+
+__all__ = ['AXIS_NAMES', 'RunCanceled', 'TrackingMode', 'TrackingResult', 'TrackingTask',
+           'TrajectoryTracker', 'Violation']
+
+
+class RunCanceled(Exception):
+    """A run stopped because its ``cancel()`` callback returned True (deadline, cancel, stop)."""
+
+
+@dataclass
+class TrackingTask:
+    """A trajectory tracking task: initial state, path and timing (SI units, radians).
+
+    The path is the straight line to ``ee_pose_des`` with the trapezoidal timing, or, when
+    ``ee_trajectory`` is given, that waypoint trajectory (``ee_pose_des`` and the trapezoid are
+    then unused).  ``redundancy`` names the resolution of Eq. 10
+    (:mod:`ffsm_analysis.motion.redundancy`)
+    and ``redundancy_gain`` its null-space gain.
+    """
+
+    q_ini: np.ndarray
+    ee_pose_des: pin.SE3
+    base_pose_ini: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    total_time: float = 80.0
+    accel_time: float = 20.0
+    decel_time: float = 20.0
+    dt: float = 0.1
+    mode: TrackingMode = TrackingMode.POSE
+    base_attitude_final: np.ndarray | None = None   # 3x3, mode 3 only
+    feedback_gain: float = 0.0                       # 1/s, closed-loop correction K
+    tracked: str = 'position'                        # modes 2/3: 'position' or 'orientation'
+    momentum: np.ndarray | None = None               # [P; L_G] (N s, N m s), None: zero (Eq. 2)
+    ee_trajectory: EeTrajectory | None = None        # waypoints instead of the straight line
+    redundancy: str = 'min_norm'
+    redundancy_gain: float = 1.0
+    # Issue #22: base attitude control by wheels (attitude_control.py); a BaseControl or a mode
+    # name ('free_floating', the paper, by default).
+    base_control: BaseControl | str = field(default_factory=lambda: FREE_FLOATING)
+
+    def profile(self) -> TrapezoidalProfile | SmoothStepProfile:
+        """Time scaling: the trapezoid, or a smooth step over a waypoint trajectory."""
+        if self.ee_trajectory is not None:
+            return SmoothStepProfile(self.ee_trajectory.duration)
+        return TrapezoidalProfile(self.total_time, self.accel_time, self.decel_time)
+
+    @property
+    def duration(self) -> float:
+        """t_f - t_0 (s)."""
+        return (self.ee_trajectory.duration if self.ee_trajectory is not None
+                else float(self.total_time))
+
+
+@dataclass
+class TrackingResult:
+    """Motion and constraint record of one simulation.
+
+    With early exit an infeasible run's arrays end at the sample j of its first violation
+    (``violation.time`` is t_j, or t_{j+1} for the quantities sampled after the step: q, Phi_b).
+    """
+
+    feasible: bool
+    violation: Violation | None
+    times: np.ndarray
+    q: np.ndarray               # (k, n) rad
+    qdot: np.ndarray            # (k, n) rad/s
+    qddot: np.ndarray           # (k, n) rad/s^2
+    tau: np.ndarray             # (k, n) N m
+    base: np.ndarray            # (k, 7) XYZQUAT of the base in the inertial frame
+    base_euler: np.ndarray      # (k, 3) rad, Phi_b = [alpha_b, beta_b, gamma_b]
+    limits: ConstraintLimits
+    complete: bool              # True when every sample was simulated
+    base_twist_local: np.ndarray | None = None   # (k, 6) Pinocchio local base twist [v; w]
+    tracker: Any = field(default=None, repr=False)
+    _ee_error: np.ndarray | None = field(default=None, repr=False)
+    # Issue #22: wheel momentum h_w and its rate dh_w/dt (k, 3; base frame, N m s and N m);
+    # None for a free-floating base (zero).
+    wheel_momentum: np.ndarray | None = None
+    wheel_torque: np.ndarray | None = None
+
+    @property
+    def wheel_momentum_peak(self) -> np.ndarray:
+        """(3,) max |h_w,i| over the run per base axis (N m s; zeros without wheels)."""
+        h = self.wheel_momentum
+        return np.abs(h).max(0) if h is not None and h.size else np.zeros(3)
+
+    @property
+    def ee_error(self) -> np.ndarray:
+        """(k, 2) end-effector error [position m, orientation rad] (computed on first use)."""
+        if self._ee_error is None:
+            self._ee_error = (self.tracker.tracking_error(self) if self.tracker is not None
+                              else np.full((self.times.size, 2), np.nan))
+        return self._ee_error
+
+    @property
+    def base_rate(self) -> np.ndarray:
+        """(k,) magnitude of the base angular velocity |w_b| (rad/s)."""
+        if self.base_twist_local is None:
+            return np.zeros(self.times.size)
+        return np.linalg.norm(self.base_twist_local[:, 3:], axis=1)
+
+    def series(self, quantity: str) -> np.ndarray:
+        """The (k, m) series a constraint family reads (``Constraint.quantity``)."""
+        if quantity == 'qdot':
+            return self.qdot
+        if quantity == 'q':
+            return self.q
+        if quantity == 'euler':
+            return self.base_euler
+        if quantity == 'tau':
+            return self.tau
+        if quantity == 'base_rate':
+            return self.base_rate[:, None]
+        if quantity == 'ee_error':
+            return self.ee_error
+        if quantity in ('wheel_momentum', 'wheel_torque'):
+            x = getattr(self, quantity)
+            return x if x is not None else np.zeros((self.times.size, 3))
+        raise KeyError(quantity)
+
+    def families(self) -> list[Constraint]:
+        """The active constraint families of this run's limits."""
+        return self.limits.families()
+
+    def base_velocity(self) -> np.ndarray:
+        """(k, 6) inertial base twist ``[v_b; w_b]`` (Eq. 12), from the local twist."""
+        out = np.zeros((self.times.size, 6))
+        if self.base_twist_local is None:
+            return out
+        for i, xyzquat in enumerate(self.base):
+            r = pin.Quaternion(xyzquat[6], xyzquat[3], xyzquat[4], xyzquat[5]).toRotationMatrix()
+            out[i, :3] = r @ self.base_twist_local[i, :3]
+            out[i, 3:] = r @ self.base_twist_local[i, 3:]
+        return out
+
+    @property
+    def tau_max(self) -> float:
+        """max_k max(|tau_k^min|, |tau_k^max|) over the simulated samples (N m)."""
+        return float(np.max(np.abs(self.tau))) if self.tau.size else 0.0
+
+    @property
+    def phi_b_max(self) -> float:
+        """Max over axes of max |Phi_b| (rad)."""
+        return float(np.max(np.abs(self.base_euler))) if self.base_euler.size else 0.0
+
+    def margins(self) -> dict[str, np.ndarray]:
+        """Per family (message name): per joint/axis ``limit - peak`` (SI; negative = violated)."""
+        return {f.name: f.margin(self.series(f.quantity)) for f in self.families()}
+
+    def family_margins(self) -> dict[str, float]:
+        """Smallest margin per active constraint family over its *bounded* constraints.
+
+        Only joints/axes with a finite limit count; a family without any (every joint
+        continuous, no rate or torque limit) has margin ``math.inf``, never 0.  NaN only if
+        the run's values are not finite (a singular run).
+        """
+        out = {}
+        for f in self.families():
+            m = f.margin(self.series(f.quantity))
+            bounded = m[~np.isposinf(m)]
+            with np.errstate(invalid='ignore'):
+                out[f.name] = float(np.min(bounded)) if bounded.size else math.inf
+        return out
+
+    def near_boundary(self, kind: ConstraintKind | None = None, index: int = -1) -> bool:
+        """Eq. 21 (set S_2): a constraint is within its tolerance of its boundary.
+
+        With ``kind`` (and ``index`` >= 0) only that constraint is tested; otherwise any.
+        """
+        fams = self.families()
+        f = family_of(fams, kind) if kind is not None else None
+        if f is None:
+            return bool(any(np.any(g.near_boundary(self.series(g.quantity))) for g in fams))
+        t = f.near_boundary(self.series(f.quantity))
+        return bool(t[index] if index >= 0 else np.any(t))
+
+    def peak(self, kind: ConstraintKind, index: int) -> tuple:
+        """``(kind, index, time, value, limit)`` of one constraint's worst sample in this run."""
+        f = family_of(self.families(), kind)
+        if f is None:
+            return kind, index, math.nan, math.nan, math.nan
+        return (kind, index) + f.peak(self.series(f.quantity), self.times, index)
+
+    def binding(self) -> tuple[ConstraintKind, int, float, float, float]:
+        """Constraint closest to its boundary, scored by margin / tolerance.
+
+        Returns ``(kind, index, time, value, limit)``; for a violated run, the violation.
+        """
+        if self.violation is not None:
+            v = self.violation
+            return v.kind, v.index, v.time, v.value, v.limit
+        scored = [(f.margin(self.series(f.quantity)) / f.tol, f) for f in self.families()]
+        ratios, fam = min(scored, key=lambda item: item[0].min())
+        return self.peak(fam.kind, int(np.argmin(ratios)))
+
+
+class TrajectoryTracker:
+    """Simulates one task for varying payload coefficients on one manipulator."""
+
+    def __init__(self, system: FreeFloatingManipulator, task: TrackingTask,
+                 limits: ConstraintLimits) -> None:
+        self.system = system
+        self.task = task
+        n = system.n
+        q_ini = np.asarray(task.q_ini, dtype=float)
+        if q_ini.shape != (n,) or not np.all(np.isfinite(q_ini)):
+            raise TaskError(f'task.q_ini: expected {n} finite joint angles, got {q_ini.shape}')
+        if not np.isfinite(task.feedback_gain) or task.feedback_gain < 0.0:
+            raise TaskError('task.feedback_gain: must be finite and >= 0')
+        try:
+            mode = TrackingMode(int(task.mode))
+        except ValueError as exc:
+            raise TaskError(f'task.tracking_mode: unknown mode {task.mode}') from exc
+        self.mode = mode
+        if task.tracked not in ('position', 'orientation'):
+            raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
+                            f'{task.tracked!r}')
+        self._momentum = None
+        if task.momentum is not None:
+            h0 = np.asarray(task.momentum, dtype=float)
+            if h0.shape != (6,) or not np.all(np.isfinite(h0)):
+                raise TaskError('task.initial_momentum: expected 6 finite numbers [P; L]')
+            self._momentum = h0 if np.any(h0) else None
+        self.limits = limits.validated(n)
+        self.families = self.limits.families()
+        ctrl = task.base_control
+        ctrl = BaseControl(str(ctrl)) if isinstance(ctrl, str) else ctrl
+        self.base_control = ctrl.validated()
+        if self.base_control.active and mode != TrackingMode.POSE:
+            raise TaskError(f'task.base_control: {self.base_control.mode!r} needs tracking mode '
+                            f'1 (pose tracking); modes 2 and 3 prescribe the base attitude')
+        self.redundancy = redundancy_resolution(task.redundancy, float(task.redundancy_gain),
+                                                self.limits.qdot_max)
+        self.q0 = system.configuration(q_ini, task.base_pose_ini)
+        self.start = system.ee_pose(self.q0)
+        if task.ee_trajectory is not None:
+            traj = task.ee_trajectory.validated()
+            traj.check_start(self.start, 'the end-effector pose of task.q_ini')
+            self.path = CartesianPath.from_waypoints(traj, self.start, task.dt)
+        else:
+            self.path = CartesianPath.straight_line(self.start, task.ee_pose_des,
+                                                    task.profile(), task.dt)
+        r0 = task.base_pose_ini.rotation
+        if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
+            if task.base_attitude_final is None:
+                raise TaskError('task.base_attitude_final: required in tracking mode 3')
+            base_rot, base_w = attitude_profile(
+                r0, np.asarray(task.base_attitude_final), task.profile(), self.path.times)
+        else:
+            k = self.path.samples
+            base_rot, base_w = np.broadcast_to(r0, (k, 3, 3)), np.zeros((k, 3))
+        self.base_rot, self.base_w = base_rot, base_w
+        self.rows: ModeRows = (
+            PoseTracking(system, self.path, task.feedback_gain) if mode == TrackingMode.POSE
+            else PositionAndBaseAttitude(system, self.path, task.feedback_gain, task.tracked,
+                                         base_rot, base_w))
+        frame = system.model.frames[system.ee_id]
+        self._ee_rot = frame.placement.rotation.copy()
+        self._ee_pos = frame.placement.translation.copy()
+
+    def simulate(self, payload: Payload | None = None, lam: float = 0.0,
+                 early_exit: bool = True,
+                 cancel: Callable[[], bool] | None = None) -> TrackingResult:
+        """Track the path with ``payload`` at coefficient ``lam`` (Sections 3.1 and 3.3 (4)).
+
+        The motion does not depend on the checks, so they run vectorized on blocks of
+        ``CHECK_BLOCK`` samples; the first violation reported is exactly the one a per-sample
+        check in the paper's order J* -> qdot -> q -> Phi_b -> tau (then base rate, end-effector
+        error) would find.  Joint torques are computed per block from the stored mass matrices
+        and bias forces.  ``cancel()`` is polled every ``CHECK_BLOCK`` samples of the Python loop
+        and before a compiled run (at most ~0.1 s): True raises :class:`RunCanceled`.
+        """
+        if cancel is not None and cancel():
+            raise RunCanceled('canceled')
+        sysm = self.system
+        sysm.set_payload(payload, lam)
+        # --- issue #13: the compiled kernel takes the run when kernel.py says so (open-loop pose
+        # tracking); None: the Python loop below, the reference. ---
+        fast = kernel.track(self, early_exit)
+        if fast is not None:
+            return fast
+        model, data = sysm.model, sysm.data
+        n, dt = sysm.n, self.task.dt
+        path, rows = self.path, self.rows
+        k_tot = path.samples
+        nv = n + 6
+        qfull = np.zeros((k_tot, 7 + n))
+        v_arr = np.zeros((k_tot, nv))
+        # Mass matrices and bias forces of the current block only (the checker's torques).
+        m_blk = np.zeros((CHECK_BLOCK, nv, nv))
+        h_blk = np.zeros((CHECK_BLOCK, nv))
+        g_map = np.zeros((nv, n))                             # [J_bm; E_n]: qdot -> v
+        g_map[6:] = np.eye(n)
+        checker = _BlockChecker(self, k_tot)
+        ee_pose = checker.ee_pose                             # filled when the EE error is checked
+        last_joint = sysm.last_joint
+        q = self.q0.copy()
+        vel_d = path.velocity
+        ee_frame = sysm.ee_id
+        potrf, potrs = lapack.dpotrf, lapack.dpotrs
+        closed_loop = rows.closed_loop
+        resolve = None if self.redundancy.name == 'min_norm' else self.redundancy.resolve
+        drift = self._momentum is not None
+        # --- issue #22: wheels (attitude_control.py); None for the paper's free-floating base.
+        ctrl = self.base_control if self.base_control.active else None
+        h_w = np.zeros((k_tot, 3)) if ctrl is not None else None
+        if ctrl is not None:
+            drift = drift or not ctrl.holds       # the controller's h_w enters as a drift twist
+            checker.wheels(h_w, self._rest_wheel_momentum(q) if ctrl.holds else np.zeros(3))
+        h_next = np.zeros(3)
+        violation = None
+        done = 0
+        block_start = 0
+        for i in range(k_tot):
+            qfull[i] = q
+            m = pin.crba(model, data, q)
+            jac = pin.computeFrameJacobian(model, data, q, ee_frame, LWA)
+            # (1) J* and J_bm (Eqs. 3-4) through the Cholesky factor of H_b.
+            c_b, info = potrf(m[:6, :6], lower=1)
+            if info != 0:
+                violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
+                                      math.nan)
+                break
+            h_inv_hbm, _ = potrs(c_b, m[:6, 6:], lower=1)
+            np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
+            if ctrl is not None and ctrl.holds:
+                hold_base_map(m, g_map[:6])                   # w_b = 0: linear rows only
+            j_star = jac @ g_map                              # J* = J_m + J_b J_bm
+            if closed_loop:
+                a, b = rows.rows(i, q, j_star, g_map[:6])
+            else:
+                a, b = j_star, vel_d[i]
+            if drift:
+                # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
+                v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q), m,
+                                            ctrl, h_next)
+                b = b - rows.drift_rows(q, jac[:, :6] @ v_drift, v_drift)
+            # (2) Eq. 10: minimum-norm solution via the 6x6 normal matrix, then the redundancy
+            # resolution's self-motion (none for the paper's min_norm).
+            c_a, info = potrf(a @ a.T, lower=1)
+            if info != 0:
+                violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
+                                      math.nan)
+                break
+            y, _ = potrs(c_a, b, lower=1)
+            if resolve is None:
+                v = g_map @ (a.T @ y)                         # [J_bm qdot; qdot]
+            else:
+                v = g_map @ resolve(a.T @ y, a, m, g_map[:6])
+            if drift:
+                v[:6] += v_drift
+            v_arr[i] = v
+            if ctrl is not None:
+                if ctrl.holds:
+                    h_w[i] = hold_wheel_momentum(m, v, self._local_angular_momentum(q, model,
+                                                                                   data))
+                else:                                 # PD law: h_w(t_{i+1}) from the state at t_i
+                    h_w[i] = h_next
+                    h_next = ctrl.step(h_next, self._attitude_error(q), v[3:6], dt)
+            m_blk[i - block_start] = m
+            if ee_pose is not None:
+                omi = data.oMi[last_joint]
+                ee_pose[0][i] = omi.translation + omi.rotation @ self._ee_pos
+                ee_pose[1][i] = omi.rotation @ self._ee_rot
+            h_blk[i - block_start] = pin.nonLinearEffects(model, data, q, v)
+            done = i + 1
+            # (3) joint path and base pose at t_{i+1} (Eqs. 11-13), integrated on SE(3).
+            if i + 1 < k_tot:
+                q = pin.integrate(model, q, v * dt)
+            if done - block_start >= CHECK_BLOCK or done == k_tot:
+                if cancel is not None and cancel():
+                    raise RunCanceled('canceled')
+                # Without early exit every block is filled and its first violation remembered.
+                found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
+                                      all_samples=not early_exit)
+                block_start = done
+                if early_exit and found is not None:
+                    violation = found
+                    done = checker.sample + 1          # the run ends at the violating sample
+                    break
+        if block_start < done:
+            # A singular sample ended the run inside a block: check the samples before it (with
+            # early exit an earlier violation is the run's end, as in a per-sample check).
+            found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
+                                  all_samples=not early_exit)
+            if early_exit and found is not None:
+                violation, done = found, checker.sample + 1
+        violation = violation or checker.first
+        res = self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
+                          checker.euler, checker.ee_error)
+        if h_w is not None:
+            k = res.times.size
+            res.wheel_momentum, res.wheel_torque = h_w[:k].copy(), checker.h_dot[:k].copy()
+        return res
+
+    def result(self, violation: Violation | None, done: int, early_exit: bool,
+               qfull: np.ndarray, v_arr: np.ndarray, qdd: np.ndarray, tau: np.ndarray,
+               euler: np.ndarray, ee_error: np.ndarray | None = None) -> TrackingResult:
+        """The :class:`TrackingResult` of the first ``done`` samples of a run's arrays."""
+        k = max(done, 1)
+        k_tot = self.path.samples
+        complete = done == k_tot and (violation is None or not early_exit)
+        feasible = violation is None and done == k_tot
+        return TrackingResult(
+            feasible=feasible, violation=violation, times=self.path.times[:k].copy(),
+            q=qfull[:k, 7:].copy(), qdot=v_arr[:k, 6:].copy(), qddot=qdd[:k], tau=tau[:k],
+            base=qfull[:k, :7].copy(), base_euler=euler[:k],
+            limits=self.limits, complete=complete, base_twist_local=v_arr[:k, :6].copy(),
+            tracker=self, _ee_error=ee_error[:k] if ee_error is not None else None)
+
+    def _drift_twist(self, q: np.ndarray, c_b: np.ndarray, com: np.ndarray,
+                     m: np.ndarray | None = None, ctrl: BaseControl | None = None,
+                     h_w: np.ndarray | None = None) -> np.ndarray:
+        """Local base twist carrying the momentum [P; L_G] at zero joint rates (Eqs. 1-2).
+
+        With wheels (issue #22) the bodies carry ``h0_local - [0; h_w]``; under attitude hold
+        only the linear part moves the base.
+        """
+        h_local = self._local_momentum(q, com)
+        if ctrl is not None and ctrl.holds:
+            return hold_drift(m, h_local)
+        if ctrl is not None:
+            h_local[3:] -= h_w
+        return lapack.dpotrs(c_b, h_local, lower=1)[0]
+
+    def _local_momentum(self, q: np.ndarray, com: np.ndarray) -> np.ndarray:
+        """The initial momentum about the base origin in base axes (zeros when there is none)."""
+        if self._momentum is None:
+            return np.zeros(6)
+        r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        p, l_g = self._momentum[:3], self._momentum[3:]
+        l_o = l_g + np.cross(com - q[:3], p)          # angular momentum about the base origin
+        return np.r_[r_b.T @ p, r_b.T @ l_o]
+
+    def _local_angular_momentum(self, q: np.ndarray, model: Any, data: Any) -> np.ndarray | None:
+        if self._momentum is None:
+            return None
+        return self._local_momentum(q, pin.centerOfMass(model, data, q))[3:]
+
+    def _rest_wheel_momentum(self, q: np.ndarray) -> np.ndarray:
+        """Attitude hold's h_w of the system at rest (qdot = 0) at ``q``: h_w before t_0."""
+        if self._momentum is None:
+            return np.zeros(3)
+        model, data = self.system.model, self.system.data
+        m = pin.crba(model, data, q)
+        v = np.zeros(model.nv)
+        v[:6] = hold_drift(m, self._local_momentum(q, pin.centerOfMass(model, data, q)))
+        return hold_wheel_momentum(m, v, self._local_angular_momentum(q, model, data))
+
+    def _attitude_error(self, q: np.ndarray) -> np.ndarray:
+        """PD error ``log3(R_b0^T R_b)`` (rad, base frame) from the quaternion of ``q``."""
+        q0 = self.q0
+        a = pin.Quaternion(q0[6], q0[3], q0[4], q0[5])
+        b = pin.Quaternion(q[6], q[3], q[4], q[5])
+        rel = a.conjugate() * b
+        return rotation_vector(np.array([rel.x, rel.y, rel.z, rel.w]))
+
+    def tracking_error(self, res: TrackingResult) -> np.ndarray:
+        """End-effector ``[position (m), orientation (rad)]`` error of a run against the path."""
+        out = np.zeros((res.times.size, 2))
+        for i in range(res.times.size):
+            m = self.system.ee_pose(np.r_[res.base[i], res.q[i]])
+            out[i, 0] = np.linalg.norm(self.path.position[i] - m.translation)
+            out[i, 1] = np.linalg.norm(pin.log3(self.path.rotation[i] @ m.rotation.T))
+        return out
+
+
+CHECK_BLOCK = 32
+
+
+def _euler_zyx_from_quat(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray,
+                         qw: np.ndarray) -> np.ndarray:
+    """Vectorized ZYX Euler angles [phi_1 (z), phi_2 (y), phi_3 (x)] of unit quaternions."""
+    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    pitch = np.arcsin(np.clip(2.0 * (qw * qy - qz * qx), -1.0, 1.0))
+    roll = np.arctan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    return np.stack((yaw, pitch, roll), axis=-1)
+
+
+def rotation_angle(r_des: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(k,) angle of ``R_des R^T`` (= |log3|), accurate near 0 and pi (atan2 form)."""
+    d = np.einsum('kij,klj->kil', r_des, r)
+    skew = np.stack((d[:, 2, 1] - d[:, 1, 2], d[:, 0, 2] - d[:, 2, 0],
+                     d[:, 1, 0] - d[:, 0, 1]), axis=1)
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=1),
+                      0.5 * (np.trace(d, axis1=1, axis2=2) - 1.0))
+
+
+class _BlockChecker:
+    """Vectorized constraint checks of a block of samples in the paper's order."""
+
+    def __init__(self, tracker: TrajectoryTracker, k_tot: int) -> None:
+        self.families = tracker.families
+        self.dt = tracker.task.dt
+        self.times = tracker.path.times
+        self.path = tracker.path
+        n = tracker.system.n
+        self.qdd = np.zeros((k_tot, n))
+        self.tau = np.zeros((k_tot, n))
+        self.euler = np.zeros((k_tot, 3))
+        self.ee_pose = None
+        self.ee_error = None
+        if tracker.limits.needs_ee_error:
+            self.ee_pose = (np.zeros((k_tot, 3)), np.zeros((k_tot, 3, 3)))
+            self.ee_error = np.zeros((k_tot, 2))
+        q0 = pin.Quaternion(tracker.q0[6], tracker.q0[3], tracker.q0[4], tracker.q0[5])
+        self.q0_conj = np.array([-q0.x, -q0.y, -q0.z, q0.w])
+        self.first: Violation | None = None
+        self.sample = -1                 # sample j of the violation check() returned last
+        self.h_w: np.ndarray | None = None            # issue #22: wheel momentum per sample
+        self.h_w_before = np.zeros(3)
+        self.h_dot = np.zeros((k_tot, 3))
+        self._zeros3 = np.zeros((CHECK_BLOCK, 3))
+
+    def wheels(self, h_w: np.ndarray, before: np.ndarray) -> None:
+        """The run's wheel momentum array (filled by the loop) and h_w before t_0."""
+        self.h_w, self.h_w_before = h_w, before
+
+    def _relative_euler(self, quat: np.ndarray) -> np.ndarray:
+        cx, cy, cz, cw = self.q0_conj
+        x, y, z, w = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+        # q_rel = q0^-1 * q (Hamilton product), i.e. R_rel = R_b0^T R_b.
+        rw = cw * w - cx * x - cy * y - cz * z
+        rx = cw * x + cx * w + cy * z - cz * y
+        ry = cw * y - cx * z + cy * w + cz * x
+        rz = cw * z + cx * y - cy * x + cz * w
+        return _euler_zyx_from_quat(rx, ry, rz, rw)
+
+    def check(self, i0: int, i1: int, qfull: np.ndarray, q_next: np.ndarray,
+              v: np.ndarray, m_blk: np.ndarray, h_blk: np.ndarray,
+              all_samples: bool = False) -> Violation | None:
+        """Fill torques/attitudes of samples [i0, i1) and return the first violation.
+
+        ``m_blk``/``h_blk`` hold the mass matrices and bias forces of the block (row 0: sample
+        i0).  For sample j the order is qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j, e_j.
+        With ``all_samples`` the first violation of the run is also remembered (``first``).
+        """
+        m, h = m_blk[:i1 - i0], h_blk[:i1 - i0]
+        dt = self.dt
+        qd = v[:, 6:]
+        qd_prev = qd[i0 - 1] if i0 > 0 else np.zeros(qd.shape[1])
+        qdd = np.diff(np.vstack((qd_prev, qd[i0:i1])), axis=0) / dt
+        self.qdd[i0:i1] = qdd
+        mb, mbm = m[:, :6, :6], m[:, :6, 6:]
+        rhs = np.einsum('kij,kj->ki', mbm, qdd) + h[:, :6]
+        hw = hdot = self._zeros3[:i1 - i0]
+        if self.h_w is not None:
+            # Issue #22: the wheels' torque on the base, -(dh_w/dt + w x h_w), is the base
+            # wrench of the free-floating ID (dh_w/dt by the backward difference, as qddot).
+            hw = self.h_w[i0:i1]
+            hw_prev = self.h_w[i0 - 1] if i0 > 0 else self.h_w_before
+            hdot = np.diff(np.vstack((hw_prev, hw)), axis=0) / dt
+            self.h_dot[i0:i1] = hdot
+            rhs[:, 3:] += wheel_reaction_rows(hw, hdot, v[i0:i1, 3:6])
+        a_b = -np.linalg.solve(mb, rhs[:, :, None])[:, :, 0]
+        tau = (h[:, 6:] + np.einsum('kij,kj->ki', m[:, 6:, 6:], qdd)
+               + np.einsum('kij,kj->ki', m[:, 6:, :6], a_b))
+        self.tau[i0:i1] = tau
+        # States at t_{j+1} for j in [i0, i1): rows i0+1 .. i1 of qfull, the last is q_next.
+        k_tot = qfull.shape[0]
+        nxt = np.vstack((qfull[i0 + 1:i1], q_next[None])) if i1 <= k_tot else qfull[i0 + 1:i1]
+        has_next = np.arange(i0, i1) + 1 < k_tot
+        eul = self._relative_euler(nxt[:, 3:7])
+        self.euler[i0 + 1:min(i1 + 1, k_tot)] = eul[has_next]
+        block = {'qdot': qd[i0:i1], 'q': nxt[:, 7:], 'euler': eul, 'tau': tau,
+                 'wheel_momentum': hw, 'wheel_torque': hdot}
+        if self.ee_error is not None:
+            pos, rot = self.ee_pose
+            err = self.ee_error[i0:i1]
+            err[:, 0] = np.linalg.norm(self.path.position[i0:i1] - pos[i0:i1], axis=1)
+            err[:, 1] = rotation_angle(self.path.rotation[i0:i1], rot[i0:i1])
+            block['ee_error'] = err
+        bad = []
+        for f in self.families:
+            if f.quantity == 'base_rate' and 'base_rate' not in block:
+                block['base_rate'] = np.linalg.norm(v[i0:i1, 3:6], axis=1)[:, None]
+            ex = f.excess(block[f.quantity])
+            bad.append(np.where(has_next[:, None], ex, -1.0) if f.after_step else ex)
+        any_bad = np.stack([np.any(b > 0.0, axis=1) for b in bad])     # (families, block)
+        rows = np.nonzero(np.any(any_bad, axis=0))[0]
+        if rows.size == 0:
+            return None
+        r = int(rows[0])
+        order = int(np.argmax(any_bad[:, r]))
+        fam = self.families[order]
+        j = int(np.argmax(bad[order][r]))
+        t = float(self.times[i0 + r]) + (dt if fam.after_step else 0.0)
+        found = fam.violation(block[fam.quantity][r], j, t)
+        self.sample = i0 + r
+        if all_samples:
+            self.first = self.first or found
+        return found

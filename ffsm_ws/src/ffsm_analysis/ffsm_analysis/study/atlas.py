@@ -1,0 +1,745 @@
+"""Capacity atlas: lambda_max over a grid of goals x orientations x initial configurations.
+
+A mission planner asks where the arm can carry how much, from which configuration.  An
+:class:`AtlasSpec` names the cells: goal positions on a box or shell grid *relative to the start
+pose* of each configuration, a set of goal orientations (ZYX Euler angles of a rotation about
+inertial axes through the end effector, as ``task.ee_displacement``) and initial configurations
+(named ones, and/or random seeds q_r solved by the IK of Eqs. 22-23 to the scenario's x_e_ini).
+Every cell is one ordinary straight-line task from q_ini to its goal, evaluated by the MLCC search
+(Fig. 2, Eqs. 15-16) and, with ``breakdown``, by the per-family limits of
+:func:`ffsm_analysis.capacity.breakdown.evaluate_capacity`.
+
+Determinism and resume: the cells are listed in a fixed order (configuration, orientation, goal),
+each with a SHA-256 of its inputs (the system source and task overrides, q_ini, the goal, the
+search settings); the cells are cut into chunks of ``chunk_size`` (sized once from a measurement,
+then written into the store's manifest), each chunk one task of the engine.  Each finished chunk is
+written as one Parquet file (atomically: temporary name, then rename) under ``cells/`` of the
+output folder; a resumed study skips every chunk whose file exists with the same hash, so the
+final table is the same as an uninterrupted run's (each cell's value depends only on its inputs).
+
+Read back in one line: ``pyarrow.parquet.read_table('OUT/cells').to_pandas()`` (or
+``pandas.read_parquet('OUT/cells')``, ``duckdb.sql("FROM 'OUT/cells/*.parquet'")``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping, Sequence
+import contextlib
+from dataclasses import asdict, dataclass, field
+import hashlib
+import io
+import json
+import math
+import os
+from pathlib import Path
+import time
+from typing import Any
+
+import numpy as np
+
+from ffsm_analysis.model.poses import displaced, pose_from_vector
+from ffsm_analysis.scenario.parallel import (
+    EvaluationCanceled,
+    Executor,
+    SerialExecutor,
+    cached_scenario,
+    scenario_key,
+)
+from ffsm_analysis.scenario.problem import Problem
+from ffsm_analysis.study.outputs import OutputTarget, _open_dir, _walk
+from ffsm_analysis.study.serialization import jsonable
+
+GRID_KINDS = ('box', 'shell')
+TARGET_CHUNK_S = 2.0          # seconds of work per engine task (dask costs ~15 ms per task)
+STORE_VERSION = 1
+MANIFEST = 'atlas.json'
+CELLS = 'cells'
+
+
+class AtlasError(ValueError):
+    """A bad atlas spec or store; the message names the field."""
+
+
+# --- the grid --------------------------------------------------------------------------------
+def _vec3(value: Any, name: str) -> tuple[float, float, float]:
+    a = np.asarray(value, dtype=float).reshape(-1)
+    if a.size != 3 or not np.all(np.isfinite(a)):
+        raise AtlasError(f'{name}: expected 3 finite numbers, got {value!r}')
+    return tuple(float(x) for x in a)
+
+
+def fibonacci_directions(n: int) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the sphere (golden-angle spiral)."""
+    i = np.arange(n, dtype=float) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+@dataclass(frozen=True)
+class GoalGrid:
+    """Goal positions relative to the start position, inertial axes [m].
+
+    ``box``: ``points[k]`` values evenly spaced on ``[lower[k], upper[k]]`` per axis (x fastest
+    varying last: itertools order x, y, z).  ``shell``: ``directions`` Fibonacci unit vectors
+    times each radius in ``radii``.
+    """
+
+    kind: str = 'box'
+    lower: tuple[float, float, float] = (-1.0, -1.0, -1.0)
+    upper: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    points: tuple[int, int, int] = (3, 3, 3)
+    radii: tuple[float, ...] = ()
+    directions: int = 0
+
+    def validated(self, max_goals: int | None = None) -> GoalGrid:
+        """Check the grid; ``AtlasError`` naming the field."""
+        if self.kind not in GRID_KINDS:
+            raise AtlasError(f'grid.kind: one of {GRID_KINDS}, got {self.kind!r}')
+        lo, hi = _vec3(self.lower, 'grid.lower'), _vec3(self.upper, 'grid.upper')
+        if self.kind == 'box':
+            pts = tuple(int(p) for p in np.asarray(self.points).reshape(-1))
+            if len(pts) != 3 or min(pts) < 1:
+                raise AtlasError(f'grid.points: expected 3 integers >= 1, got {self.points!r}')
+            if any(a > b for a, b in zip(lo, hi, strict=True)):
+                raise AtlasError('grid.lower: must not exceed grid.upper')
+            g = GoalGrid('box', lo, hi, pts)
+        else:
+            radii = tuple(float(r) for r in self.radii)
+            if not radii or not all(math.isfinite(r) and r >= 0.0 for r in radii):
+                raise AtlasError('grid.radii: expected at least one finite radius >= 0 m')
+            if int(self.directions) < 1:
+                raise AtlasError(f'grid.directions: must be >= 1, got {self.directions!r}')
+            g = GoalGrid('shell', radii=radii, directions=int(self.directions))
+        if max_goals is not None and g.size > max_goals:
+            raise AtlasError(f'grid: {g.size} goals exceed the bound {max_goals}')
+        return g
+
+    @property
+    def size(self) -> int:
+        """Number of goal positions."""
+        if self.kind == 'box':
+            return int(np.prod(self.points))
+        return len(self.radii) * int(self.directions)
+
+    def offsets(self) -> np.ndarray:
+        """(n, 3) goal offsets [m] in the grid's fixed order."""
+        if self.kind == 'box':
+            axes = [np.linspace(a, b, int(n)) for a, b, n in
+                    zip(self.lower, self.upper, self.points, strict=True)]
+            mesh = np.meshgrid(*axes, indexing='ij')
+            return np.column_stack([m.reshape(-1) for m in mesh])
+        d = fibonacci_directions(int(self.directions))
+        return np.vstack([r * d for r in self.radii])
+
+
+# --- the spec and its cells ------------------------------------------------------------------
+@dataclass(frozen=True)
+class AtlasSpec:
+    """What an atlas computes (everything the cells' values depend on).
+
+    ``scenario``: scenario name/path (or ScenarioSource); ``task_overrides``: as for
+    :func:`~ffsm_analysis.study.sweeps.configuration_sweep` (TrackingTask fields and the core
+    objects
+    ``payload``, ``limits``, ``search``); ``orientations``: goal rotations (phi_1, phi_2, phi_3)
+    [rad], R = Rz Ry Rx about inertial axes, applied as ``R_d R_0``; ``configurations``: named
+    initial configurations; ``ik_seeds`` random seeds (``numpy.random.default_rng(seed)``,
+    uniform in the joint limits) solved by the IK to x_e_ini (failures dropped);
+    ``breakdown``: per-family limits and the capacity binding family (about 10x the cost).
+    """
+
+    scenario: Any
+    grid: GoalGrid = field(default_factory=GoalGrid)
+    orientations: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)
+    configurations: tuple[str, ...] = ()
+    ik_seeds: int = 0
+    seed: int = 0
+    breakdown: bool = False
+    task_overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    def validated(self, max_goals: int | None = None) -> AtlasSpec:
+        """Check every field (``AtlasError`` naming it) and return the normalized spec."""
+        grid = self.grid.validated(max_goals)
+        ori = tuple(_vec3(o, f'orientations[{i}]') for i, o in enumerate(self.orientations))
+        if not ori:
+            raise AtlasError('orientations: at least one (use [0, 0, 0] for the start '
+                             'orientation)')
+        names = tuple(str(n) for n in self.configurations)
+        if len(set(names)) != len(names):
+            raise AtlasError('configurations: names repeat')
+        if isinstance(self.ik_seeds, bool) or int(self.ik_seeds) < 0 or int(self.seed) < 0:
+            raise AtlasError('ik_seeds, seed: must be integers >= 0')
+        if not names and not self.ik_seeds:
+            raise AtlasError('configurations: give named configurations or ik_seeds > 0')
+        ov = dict(self.task_overrides)
+        if ov.get('ee_trajectory') is not None or ov.get('ee_pose_des') is not None:
+            raise AtlasError('task_overrides: the atlas sets the goal of every cell '
+                             '(no ee_pose_des / ee_trajectory)')
+        ov.pop('ee_pose_des', None)
+        ov['ee_trajectory'] = None            # straight lines, also for a waypoint scenario
+        return AtlasSpec(self.scenario, grid, ori, names, int(self.ik_seeds), int(self.seed),
+                         bool(self.breakdown), ov)
+
+    def fingerprint(self) -> str:
+        """SHA-256 of everything the cells share (system source, task overrides, breakdown).
+
+        Floats enter as their shortest exact text (``jsonable``), so any change of a limit or
+        a payload value changes it.
+        """
+        try:
+            ov = _canonical({k: self.task_overrides[k] for k in sorted(self.task_overrides)})
+        except TypeError:                      # pragma: no cover - an object jsonable refuses
+            ov = repr(sorted(self.task_overrides.items()))
+        text = _canonical({'version': STORE_VERSION, 'breakdown': self.breakdown,
+                           'scenario': repr(scenario_key(self.scenario)), 'task_overrides': ov})
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(jsonable(obj), sort_keys=True, separators=(',', ':'))
+
+
+def _hex(values: Sequence[float]) -> list[str]:
+    """Exact text of floats (the hash must see every bit)."""
+    return [float(v).hex() for v in values]
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One initial configuration of the atlas: a label and q_ini [rad]."""
+
+    label: str
+    q_ini: tuple[float, ...]
+    q_r: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One atlas cell: indices into the spec's lists, the goal offset and rotation, its hash."""
+
+    index: int
+    configuration: int
+    orientation: int
+    goal: int
+    offset: tuple[float, float, float]
+    rotation: tuple[float, float, float]
+    inputs_hash: str
+
+
+def resolve_configurations(spec: AtlasSpec) -> tuple[list[Configuration], int]:
+    """Named configurations, then the IK-solved seeds (in seed order); and the IK failures."""
+    from ffsm_analysis.study.sweeps import random_seeds
+
+    sc = cached_scenario(scenario_key(spec.scenario)) if not hasattr(
+        spec.scenario, 'system') else spec.scenario
+    out = []
+    for name in spec.configurations:
+        try:
+            q = sc.configuration(name)
+        except (KeyError, ValueError) as exc:
+            raise AtlasError(f'configurations: unknown {name!r}; known: '
+                             f'{sorted(sc.named_configurations)}') from exc
+        out.append(Configuration(name, tuple(float(x) for x in q)))
+    failures = 0
+    if spec.ik_seeds:
+        problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+        seeds = random_seeds(spec.ik_seeds, spec.seed, sc.system.q_min, sc.system.q_max)
+        for i, q_r in enumerate(seeds):
+            ik, _ = problem.solve_seed(q_r)
+            if ik.success:
+                out.append(Configuration(f'seed{i}', tuple(float(x) for x in ik.q),
+                                         tuple(float(x) for x in q_r)))
+            else:
+                failures += 1
+    return out, failures
+
+
+def atlas_cells(spec: AtlasSpec, configurations: Sequence[Configuration]) -> list[Cell]:
+    """Every cell in the fixed order configuration, orientation, goal; each with its hash."""
+    head = spec.fingerprint()
+    offsets = spec.grid.offsets()
+    cells = []
+    for c, conf in enumerate(configurations):
+        for o, rot in enumerate(spec.orientations):
+            for g, off in enumerate(offsets):
+                h = hashlib.sha256(_canonical({'spec': head, 'q_ini': _hex(conf.q_ini),
+                                               'offset': _hex(off), 'rotation': _hex(rot)})
+                                   .encode()).hexdigest()
+                cells.append(Cell(len(cells), c, o, g, tuple(float(x) for x in off), rot, h))
+    return cells
+
+
+def chunk_bounds(n_cells: int, chunk_size: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of each chunk: ``chunk_size`` consecutive cells (the last: fewer)."""
+    if chunk_size < 1:
+        raise AtlasError(f'chunk_size: must be >= 1, got {chunk_size}')
+    return [(a, min(a + chunk_size, n_cells)) for a in range(0, n_cells, chunk_size)]
+
+
+def chunk_size_for(cell_seconds: float, target_seconds: float = TARGET_CHUNK_S,
+                   n_cells: int | None = None, workers: int = 1) -> int:
+    """Cells per engine task so that one task takes about ``target_seconds``.
+
+    Never so many that the ``workers`` would idle: at most ``ceil(n_cells / (2 workers))``
+    (two chunks per worker or more, so a last short chunk does not leave one waiting long).
+    """
+    size = max(1, math.ceil(target_seconds / max(cell_seconds, 1e-6)))
+    if n_cells is not None:
+        size = min(size, max(1, math.ceil(n_cells / (2 * max(workers, 1)))))
+    return int(size)
+
+
+# --- evaluating a cell -----------------------------------------------------------------------
+FAMILY_PREFIX = 'limit_'
+
+
+_FAMILIES: dict[str, list[str]] = {}        # per process: spec fingerprint -> columns
+
+
+def _family_columns(spec: AtlasSpec) -> list[str]:
+    """Per-family limit columns of this spec (empty without ``breakdown``)."""
+    if not spec.breakdown:
+        return []
+    key = spec.fingerprint()
+    if key not in _FAMILIES:
+        problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+        sc = problem.scenario()
+        q = np.clip(np.zeros(sc.system.n), sc.system.q_min, sc.system.q_max)
+        names = [f.name for f in problem.tracker(q).families] + ['singularity']
+        _FAMILIES[key] = [FAMILY_PREFIX + n for n in names]
+    return _FAMILIES[key]
+
+
+@dataclass
+class ChunkJob:
+    """Picklable ``[Cell] -> [row dict]``: one engine task (the system built once per worker)."""
+
+    spec: AtlasSpec
+    configurations: tuple[Configuration, ...]
+
+    def __call__(self, cells: Sequence[Cell]) -> list[dict[str, Any]]:
+        return [evaluate_cell(self.spec, self.configurations[c.configuration], c)
+                for c in cells]
+
+
+def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str, Any]:
+    """One row: the MLCC (Fig. 2) of the straight-line task from q_ini to the cell's goal.
+
+    The goal is the start pose displaced by the cell's offset and rotation (Eq. 5's x_e_des).
+    A task that cannot even be set up (e.g. a goal the trajectory generator refuses) is a row
+    with ``status`` 'error' and its message; an infeasible one is 'incompetent'.
+    """
+    from ffsm_analysis.capacity.breakdown import evaluate_capacity
+    from ffsm_analysis.capacity.mlcc import evaluate_mlcc
+
+    problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+    sc = problem.scenario()
+    q = np.asarray(conf.q_ini, dtype=float)
+    start = sc.system.ee_pose(sc.system.configuration(q, problem.base_pose()))
+    goal = displaced(start, pose_from_vector(np.r_[cell.offset, cell.rotation]))
+    row: dict[str, Any] = {
+        'cell': cell.index, 'configuration': cell.configuration, 'label': conf.label,
+        'orientation': cell.orientation, 'goal': cell.goal,
+        'dx': cell.offset[0], 'dy': cell.offset[1], 'dz': cell.offset[2],
+        'phi_1': cell.rotation[0], 'phi_2': cell.rotation[1], 'phi_3': cell.rotation[2],
+        'goal_x': float(goal.translation[0]), 'goal_y': float(goal.translation[1]),
+        'goal_z': float(goal.translation[2]),
+        'status': 'ok', 'competent': False, 'lambda_max': 0.0, 'binding': '',
+        'binding_index': -1, 'binding_time': math.nan, 'evaluations': 0, 'message': '',
+        'inputs_hash': cell.inputs_hash}
+    for name in _family_columns(spec):
+        row[name] = math.nan
+    try:
+        problem.task['ee_pose_des'] = goal
+        tracker = problem.tracker(q)
+        payload, _, search = problem.resolved()
+        m = (evaluate_capacity(tracker, payload, search) if spec.breakdown
+             else evaluate_mlcc(tracker, payload, search, complete_motion=False))
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        row.update(status='error', message=str(exc)[:500])
+        return row
+    kind = m.binding[0]
+    row.update(status='ok' if m.competent else 'incompetent', competent=bool(m.competent),
+               lambda_max=float(m.lambda_max), binding=getattr(kind, 'name', str(kind)).lower(),
+               binding_index=int(m.binding[1]), binding_time=float(m.binding[2]),
+               evaluations=int(m.evaluations))
+    for f in m.family_limits or []:
+        row[FAMILY_PREFIX + f.name] = float(f.lambda_limit)
+    return row
+
+
+def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration],
+                         cells: Sequence[Cell]) -> float:
+    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up)."""
+    job = ChunkJob(spec, tuple(configurations))
+    Problem.from_overrides(spec.scenario, spec.task_overrides).scenario()
+    best = math.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        job(cells[:1])
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+# --- the store -------------------------------------------------------------------------------
+class AtlasStore:
+    """Output folder: ``atlas.json`` (manifest) and ``cells/chunk-NNNNNN-HASH.parquet``.
+
+    Every file is written under a temporary name, synced, then renamed (a reader or a resumed
+    study never sees a partial chunk); nothing follows a symbolic link inside the folder.
+    ``output``: a folder, or an :class:`~ffsm_analysis.study.outputs.OutputTarget` (the node's
+    ``output_root`` / ``output_name``), whose every segment is then opened from the root
+    without following a link at each write (a folder swapped for a link mid-run is refused).
+    """
+
+    def __init__(self, output: Any) -> None:
+        self.target = output if isinstance(output, OutputTarget) else None
+        self.path = Path(self.target.path if self.target is not None else output)
+        self.cells_path = self.path / CELLS
+        if self.target is None:
+            self.path.mkdir(parents=True, exist_ok=True)
+            if self.cells_path.is_symlink():
+                raise AtlasError(f'output: {self.cells_path} is a symbolic link; refused')
+        os.close(self._open(self.cells_path))
+
+    def _open(self, folder: Path) -> int:
+        """A file descriptor of ``folder`` (the store or its cells/), created if missing."""
+        if self.target is None:
+            if folder == self.cells_path:
+                with contextlib.suppress(FileExistsError):
+                    os.mkdir(folder)
+            return os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        parts = self.target.parts + ((CELLS,) if folder == self.cells_path else ())
+        with _open_dir(self.target.root) as root_fd, _walk(root_fd, parts, self.target.field,
+                                                          create=True) as fd:
+            return os.dup(fd)
+
+    def _write_atomic(self, folder: Path, name: str, data: bytes) -> Path:
+        try:
+            fd_dir = self._open(folder)
+        except OSError as exc:
+            raise AtlasError(f'output: {folder} is not a folder or is a symbolic link '
+                             f'({exc.strerror or exc}); refused') from exc
+        tmp = f'.tmp-{os.getpid()}-{name}'
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644,
+                         dir_fd=fd_dir)
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view):]
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(tmp, name, src_dir_fd=fd_dir, dst_dir_fd=fd_dir)
+        finally:
+            os.close(fd_dir)
+        return folder / name
+
+    def manifest(self) -> dict[str, Any] | None:
+        """The manifest, or None for a fresh folder."""
+        p = self.path / MANIFEST
+        if not p.exists():
+            return None
+        return json.loads(p.read_text(encoding='utf-8'))
+
+    def write_manifest(self, manifest: Mapping[str, Any]) -> None:
+        """Write ``atlas.json`` (atomically)."""
+        self._write_atomic(self.path, MANIFEST, json.dumps(
+            jsonable(manifest), indent=1, sort_keys=True, allow_nan=False).encode())
+
+    @staticmethod
+    def chunk_name(index: int, cells: Sequence[Cell]) -> str:
+        """File name of chunk ``index``: its number and the hash of its cells' hashes."""
+        h = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()[:16]
+        return f'chunk-{index:06d}-{h}.parquet'
+
+    def remove_stale(self) -> int:
+        """Delete temporary files left by a writer that was killed (its process is gone)."""
+        removed = 0
+        for name in os.listdir(self.cells_path):
+            if not name.startswith('.tmp-'):
+                continue
+            try:
+                pid = int(name.split('-')[1])
+                os.kill(pid, 0)
+                continue                         # its writer still runs
+            except (ValueError, IndexError, ProcessLookupError):
+                pass
+            except PermissionError:              # pragma: no cover - another user's process
+                continue
+            (self.cells_path / name).unlink(missing_ok=True)
+            removed += 1
+        return removed
+
+    def finished(self) -> set[str]:
+        """Names of the chunk files present."""
+        return {n for n in os.listdir(self.cells_path)
+                if n.startswith('chunk-') and n.endswith('.parquet')}
+
+    def write_chunk(self, name: str, rows: Sequence[Mapping[str, Any]]) -> Path:
+        """One chunk's rows as one Parquet file."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        buf = io.BytesIO()
+        pq.write_table(pa.Table.from_pylist([dict(r) for r in rows]), buf)
+        return self._write_atomic(self.cells_path, name, buf.getvalue())
+
+    def read(self) -> Any:
+        """The cells table (pyarrow), sorted by cell."""
+        return read_atlas(self.path)
+
+
+def read_atlas(path: str | os.PathLike) -> Any:
+    """The cells of an atlas folder as one pyarrow table, sorted by cell index."""
+    import pyarrow.parquet as pq
+
+    folder = Path(path) / CELLS
+    files = sorted(str(p) for p in folder.glob('chunk-*.parquet'))
+    if not files:
+        raise AtlasError(f'output: no chunk files in {folder}')
+    import pyarrow as pa
+
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    return table.sort_by('cell')
+
+
+def same_cells(a: Any, b: Any) -> bool:
+    """Two cells tables are the same: same columns and types, every value equal (NaN = NaN).
+
+    Floats are compared exactly (``==``), so this is bit-for-bit apart from the sign of zero.
+    """
+    if not a.schema.equals(b.schema) or a.num_rows != b.num_rows:
+        return False
+
+    def eq(x: Any, y: Any) -> bool:
+        return x == y or (isinstance(x, float) and isinstance(y, float)
+                          and math.isnan(x) and math.isnan(y))
+
+    return all(eq(ra[k], rb[k]) for ra, rb in zip(a.to_pylist(), b.to_pylist(), strict=True)
+               for k in ra)
+
+
+# --- running an atlas ------------------------------------------------------------------------
+# progress(done_cells, total_cells, best_lambda_max, elapsed_s, computed_cells) after each chunk
+# stored (done includes resumed cells, computed only this run's)
+AtlasProgress = Callable[[int, int, float, float, int], Any]
+
+
+@dataclass
+class AtlasResult:
+    """Outcome of :func:`run_atlas`."""
+
+    path: Path
+    n_cells: int
+    cells_done: int               # cells in the store (finished before or now)
+    cells_computed: int           # computed by this run (not resumed)
+    chunks: int
+    chunk_size: int
+    canceled: bool
+    wall_time: float
+    ik_failures: int
+    best_lambda: float = math.nan
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
+               ) -> tuple[AtlasSpec, list[Configuration], list[Cell], int]:
+    """Validate the spec, solve its configurations and list its cells (nothing evaluated)."""
+    spec = spec.validated()
+    Problem.from_overrides(spec.scenario, spec.task_overrides).validate()
+    confs, failures = resolve_configurations(spec)
+    if not confs:
+        raise AtlasError(f'configurations: none usable ({failures} IK failures)')
+    n = len(confs) * len(spec.orientations) * spec.grid.size
+    if max_cells is not None and n > max_cells:
+        raise AtlasError(f'cells: {n} cells exceed the bound {max_cells}')
+    return spec, confs, atlas_cells(spec, confs), failures
+
+
+def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
+              *, resume: bool = False, chunk_size: int | None = None,
+              progress: AtlasProgress | None = None, cancel: Callable[[], bool] | None = None,
+              plan: tuple | None = None, task_seconds: float = TARGET_CHUNK_S) -> AtlasResult:
+    """Compute (or finish) the atlas of ``spec`` into the store ``output`` (see AtlasStore).
+
+    A fresh folder gets a manifest with the spec fingerprint, the cells' hashes and the chunk
+    size (``chunk_size``, default :func:`chunk_size_for` a measured cell and ``task_seconds``
+    per task); an existing one is
+    refused unless ``resume``, and resumed only when its manifest matches the spec.  Chunks not
+    yet stored go to ``executor`` (default serial), one task each, and are stored as they
+    finish.  ``cancel()`` stops within one chunk (finished chunks stay stored).
+    """
+    t0 = time.perf_counter()
+    spec, confs, cells, failures = plan if plan is not None else plan_atlas(spec)
+    ex = executor or SerialExecutor()
+    store = AtlasStore(output)
+    manifest = store.manifest()
+    digest = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()
+    if manifest is not None:
+        if not resume:
+            raise AtlasError(f'output: {store.path} holds an atlas already; resume it or '
+                             'choose another output')
+        if manifest.get('cells_digest') != digest:
+            raise AtlasError(f'output: the atlas in {store.path} has other inputs (a different '
+                             'spec); choose another output')
+        size = int(manifest['chunk_size'])
+        store.remove_stale()
+    else:
+        if chunk_size is None:
+            cell_s = measure_cell_seconds(spec, confs, cells)
+            size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
+                                  workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
+        else:
+            size = int(chunk_size)
+        chunk_bounds(len(cells), size)                          # validates size
+        store.write_manifest({
+            'version': STORE_VERSION, 'fingerprint': spec.fingerprint(), 'cells_digest': digest,
+            'n_cells': len(cells), 'chunk_size': size, 'ik_failures': failures,
+            'scenario': str(getattr(scenario_key(spec.scenario), 'scenario',
+                                    scenario_key(spec.scenario)))[:300],
+            'grid': asdict(spec.grid),
+            'orientations': spec.orientations, 'breakdown': spec.breakdown,
+            'configurations': [asdict(c) for c in confs],
+            'task_overrides': {k: jsonable(v) for k, v in spec.task_overrides.items()}})
+    bounds = chunk_bounds(len(cells), size)
+    names = [store.chunk_name(i, cells[a:b]) for i, (a, b) in enumerate(bounds)]
+    have = store.finished()
+    todo = [i for i, n in enumerate(names) if n not in have]
+    done = sum(b - a for i, (a, b) in enumerate(bounds) if names[i] in have)
+    job = ChunkJob(spec, tuple(confs))
+    computed, best, canceled = 0, math.nan, False
+    try:
+        for k, rows in ex.imap(job, [cells[slice(*bounds[i])] for i in todo], cancel):
+            store.write_chunk(names[todo[k]], rows)
+            computed += len(rows)
+            done += len(rows)
+            lams = [r['lambda_max'] for r in rows if r['competent']]
+            if lams:
+                best = max(lams) if math.isnan(best) else max(best, *lams)
+            if progress is not None:
+                progress(done, len(cells), best, time.perf_counter() - t0, computed)
+    except EvaluationCanceled:
+        canceled = True
+    summary: dict[str, Any] = {}
+    if done == len(cells):
+        table = store.read()
+        summary = write_summaries(store, table, spec)
+        best = summary['best_lambda_max']
+    return AtlasResult(store.path, len(cells), done, computed, len(bounds), size, canceled,
+                       time.perf_counter() - t0, failures, best, summary)
+
+
+# --- summaries -------------------------------------------------------------------------------
+def goal_summary(table: Any) -> Any:
+    """Per (orientation, goal): the best lambda_max over configurations and which one gives it.
+
+    Returns a pyarrow table: orientation, goal, dx, dy, dz, lambda_max (0 where no
+    configuration is competent), best_label, competent_configurations.
+    """
+    import pyarrow as pa
+
+    cols = {k: table.column(k).to_pylist() for k in
+            ('orientation', 'goal', 'dx', 'dy', 'dz', 'lambda_max', 'competent', 'label')}
+    best: dict[tuple[int, int], dict[str, Any]] = {}
+    for i in range(table.num_rows):
+        key = (cols['orientation'][i], cols['goal'][i])
+        b = best.setdefault(key, {'orientation': key[0], 'goal': key[1], 'dx': cols['dx'][i],
+                                  'dy': cols['dy'][i], 'dz': cols['dz'][i], 'lambda_max': 0.0,
+                                  'best_label': '', 'competent_configurations': 0})
+        if cols['competent'][i]:
+            b['competent_configurations'] += 1
+            if cols['lambda_max'][i] > b['lambda_max'] or not b['best_label']:
+                b['lambda_max'], b['best_label'] = cols['lambda_max'][i], cols['label'][i]
+    return pa.Table.from_pylist([best[k] for k in sorted(best)])
+
+
+def write_summaries(store: Any, table: Any, spec: AtlasSpec) -> dict[str, Any]:
+    """``goals.parquet`` (max over configurations per goal), ``summary.json`` and a heatmap.
+
+    ``store``: an :class:`AtlasStore` (or its folder).
+    """
+    import pyarrow.parquet as pq
+
+    goals = goal_summary(table)
+    store = store if isinstance(store, AtlasStore) else AtlasStore(store)
+    buf = io.BytesIO()
+    pq.write_table(goals, buf)
+    store._write_atomic(store.path, 'goals.parquet', buf.getvalue())
+    lam = np.asarray(table.column('lambda_max').to_pylist(), dtype=float)
+    comp = np.asarray(table.column('competent').to_pylist(), dtype=bool)
+    status = table.column('status').to_pylist()
+    binding = table.column('binding').to_pylist()
+    families: dict[str, int] = {}
+    for b, c in zip(binding, comp, strict=True):
+        if c and b:
+            families[b] = families.get(b, 0) + 1
+    glam = np.asarray(goals.column('lambda_max').to_pylist(), dtype=float)
+    summary = {
+        'cells': int(table.num_rows), 'competent': int(comp.sum()),
+        'errors': int(sum(s == 'error' for s in status)),
+        'best_lambda_max': float(lam[comp].max()) if comp.any() else 0.0,
+        'median_lambda_max': float(np.median(lam[comp])) if comp.any() else 0.0,
+        'goals': int(goals.num_rows), 'goals_reachable': int((glam > 0).sum()),
+        'binding_families': families}
+    files = []
+    try:
+        png = io.BytesIO()
+        plot_atlas_slice(goals, spec.grid, png)
+        files = [str(store._write_atomic(store.path, 'atlas_slice.png', png.getvalue()))]
+    except (ImportError, ValueError):      # no matplotlib, or a grid without a planar slice
+        pass
+    summary['figures'] = files
+    store._write_atomic(store.path, 'summary.json',
+                        json.dumps(jsonable(summary), indent=1, allow_nan=False).encode())
+    return summary
+
+
+def plot_atlas_slice(goals: Any, grid: GoalGrid, path: Any, orientation: int = 0) -> Any:
+    """Heatmap of max-over-configurations lambda_max over (dx, dy), at the middle dz plane.
+
+    ``path``: a file name or a binary file object (PNG).  Box grids only (a shell has no plane
+    to slice).
+    """
+    if grid.kind != 'box':
+        raise ValueError('plot_atlas_slice: box grids only')
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    nx, ny, nz = grid.points
+    rows = [r for r in goals.to_pylist() if r['orientation'] == orientation]
+    lam = np.zeros((nx, ny, nz))
+    for r in rows:
+        g = int(r['goal'])
+        lam[g // (ny * nz), (g // nz) % ny, g % nz] = r['lambda_max']
+    k = nz // 2
+    zs = np.linspace(grid.lower[2], grid.upper[2], nz)
+    fig, ax = plt.subplots(figsize=(5.0, 4.0))
+    # A single row or column of goals (lower == upper) gets a unit-wide cell, not a zero span.
+    ext = [v for i in (0, 1) for v in ((grid.lower[i] - 0.5, grid.upper[i] + 0.5)
+                                      if grid.lower[i] == grid.upper[i]
+                                      else (grid.lower[i], grid.upper[i]))]
+    sl = lam[:, :, k]
+    # A goal at (or next to) the start pose carries up to lambda_upper: colours up to the
+    # 95th percentile, so that one such cell does not flatten the rest of the map.
+    top = float(np.percentile(sl, 95)) if sl.size > 4 else float(sl.max())
+    im = ax.imshow(sl.T, origin='lower', extent=ext, aspect='auto', cmap='viridis', vmin=0.0,
+                   vmax=top if top > 0 else None)
+    fig.colorbar(im, ax=ax, label='lambda_max (max over configurations)',
+                 extend='max' if sl.max() > top else 'neither')
+    ax.set_xlabel('goal dx from start [m]')
+    ax.set_ylabel('goal dy from start [m]')
+    ax.set_title(f'capacity atlas, dz = {zs[k]:+.2f} m, orientation {orientation}')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, format='png')
+    plt.close(fig)
+    return path
+
+
+def iter_rows(table: Any) -> Iterator[dict[str, Any]]:
+    """The rows of a cells table as dicts."""
+    yield from table.to_pylist()
