@@ -146,24 +146,37 @@ class FreeFloatingManipulator:
         return payload.expressed_in(self.frame_in_last_link(name, field), name)
 
     # --- payload (Eq. 5) -------------------------------------------------------------------
-    def set_payload(self, payload: Payload | None, lam: float = 1.0) -> None:
-        """Fuse ``payload`` at coefficient ``lam`` with the last link (no model rebuild)."""
+    def fused_last_link(self, payload: Payload | None, lam: float = 1.0) -> pin.Inertia:
+        """The last link's spatial inertia with ``payload`` fused at ``lam`` (Eq. 5), in Sigma_n.
+
+        The bare link (a copy) without a payload or at zero mass.  Nothing is written: a
+        tracking run takes this body as an input (its workspace's model holds it,
+        :class:`~ffsm_analysis.backend.RunData`), so the shared ``model`` stays as loaded.
+        """
         inertia = None if payload is None else payload.inertia_of(lam)
         if inertia is None:
-            self.model.inertias[self.last_joint] = self.link_inertia.copy()
-        else:
-            # The composite body (Eq. 5, validated) depends only on the payload's spatial
-            # inertia at lam: a line search revisits the same values, so it is kept by value.
-            key = inertia.toDynamicParameters().tobytes()
-            body = self._composites.get(key)
-            if body is None:
-                li = self.link_inertia
-                body = composite_body(li.mass, li.lever, li.inertia, inertia.mass, inertia.lever,
-                                      inertia.inertia)
-                if len(self._composites) >= 512:
-                    self._composites.clear()
-                self._composites[key] = body
-            self.model.inertias[self.last_joint] = body
+            return self.link_inertia.copy()
+        # The composite body (Eq. 5, validated) depends only on the payload's spatial inertia
+        # at lam: a line search revisits the same values, so it is kept by value.
+        key = inertia.toDynamicParameters().tobytes()
+        body = self._composites.get(key)
+        if body is None:
+            li = self.link_inertia
+            body = composite_body(li.mass, li.lever, li.inertia, inertia.mass, inertia.lever,
+                                  inertia.inertia)
+            if len(self._composites) >= 512:
+                self._composites.clear()
+            self._composites[key] = body
+        return body
+
+    def set_payload(self, payload: Payload | None, lam: float = 1.0) -> None:
+        """Fuse ``payload`` at coefficient ``lam`` into this system's ``model`` (no rebuild).
+
+        For analyses on the system itself (momentum, inverse dynamics of a recorded motion);
+        tracking runs never call it: they take the payload as an input
+        (:meth:`fused_last_link`) and leave ``model`` unchanged.
+        """
+        self.model.inertias[self.last_joint] = self.fused_last_link(payload, lam)
         self.payload_lambda = lam if payload is not None else 0.0
 
     # --- configuration helpers -------------------------------------------------------------

@@ -23,11 +23,17 @@ import logging
 import math
 import os
 from typing import Any
-import weakref
 
 import numpy as np
 
-from .constraints import ConstraintKind, MagnitudeConstraint, Violation
+from .backend import Backend, RunData, RunRecord, RunSource, RunSpec
+from .constraints import (
+    Constraint,
+    ConstraintKind,
+    ConstraintLimits,
+    MagnitudeConstraint,
+    Violation,
+)
 
 _LOG = logging.getLogger('ffsm_analysis.kernel')
 MODES = ('auto', 'python', 'compiled')
@@ -82,11 +88,12 @@ def status() -> str:
 QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
 
 
-def fallback_reason(tracker: Any) -> str | None:
-    """Why ``tracker``'s runs take the Python loop, or None when the kernel computes the motion.
+def fallback_reason(run: RunSpec | RunSource) -> str | None:
+    """Why ``run`` takes the Python loop, or None when the kernel computes the motion.
 
-    The single decision point: modes, options and terms the kernel does not implement are listed
-    here (a new term of the Python loop must be added here too).
+    ``run`` is a run spec or what builds one (a tracker: the decision does not depend on the
+    payload).  Modes, options and terms the kernel does not implement are listed here and in
+    :func:`task_reason` (a new term of the Python loop must be added there too).
     """
     m = mode()
     if m == 'python':
@@ -95,59 +102,70 @@ def fallback_reason(tracker: Any) -> str | None:
         if m == 'compiled':
             raise KernelUnavailable(_REASON)
         return _REASON
-    return _per_tracker(tracker)[1]
+    spec = run if isinstance(run, RunSpec) else run.run_spec()
+    return _spec_reason(spec)
 
 
-# Per tracker, built on first use: (its families, the tracker's fallback reason, the extension's
-# Checks or None).  Kept beside the tracker, not on it, so that trackers stay picklable.
-_TRACKERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+def select(spec: RunSpec, reference: Backend) -> tuple[Backend, str | None]:
+    """The backend of one run, and why it is ``reference`` (the Python loop) when it is.
+
+    The single decision point of issue #13: :data:`COMPILED` when :func:`fallback_reason` finds
+    nothing against it, else ``reference`` (with one warning per process when ``auto`` finds no
+    extension).
+    """
+    global _WARNED
+    reason = fallback_reason(spec)
+    if reason is None:
+        return COMPILED, None
+    if _EXT is None and not _WARNED and mode() == 'auto':
+        _WARNED = True
+        _LOG.warning('%s: tracking runs on the Python loop', reason)
+    return reference, reason
 
 
-def _per_tracker(tracker: Any) -> tuple:
-    got = _TRACKERS.get(tracker)
-    if got is None or got[0] is not tracker.families:
-        reason = _tracker_reason(tracker)
-        got = (tracker.families, reason, None if reason is not None else _checks(tracker))
-        _TRACKERS[tracker] = got
-    return got
+def _spec_reason(spec: RunSpec) -> str | None:
+    return (_task_terms_reason(spec.mode, spec.closed_loop, spec.momentum, spec.redundancy,
+                               spec.base_control)
+            or _families_reason(spec.families, spec.needs_ee_error))
 
 
-def _tracker_reason(tracker: Any) -> str | None:
-    """The part of :func:`fallback_reason` that depends on the tracker only (kept per tracker)."""
-    return task_reason(int(tracker.mode), tracker.task.feedback_gain, tracker.rows.closed_loop,
-                       getattr(tracker, '_momentum', None), tracker.redundancy.name,
-                       tracker.limits, _control_name(tracker))
-
-
-def _control_name(tracker: Any) -> str:
-    ctrl = getattr(tracker, 'base_control', None)
-    return str(getattr(ctrl, 'mode', ctrl or 'free_floating'))
-
-
-def task_reason(mode_number: int, feedback_gain: float, closed_loop: bool, momentum: Any,
-                redundancy: str, limits: Any,
-                base_control: str = 'free_floating') -> str | None:
-    """The tracker-level decision from a task's fields (also before any tracker exists)."""
+def _task_terms_reason(mode_number: int, closed_loop: bool, momentum: np.ndarray | None,
+                       redundancy: str, base_control: str) -> str | None:
     if base_control not in ('', 'free_floating'):
         return f'base_control {base_control!r} (wheels: Python loop only, issue #22)'
     if mode_number != 1:
         return f'tracking mode {mode_number} (closed-loop rows)'
-    if feedback_gain != 0.0 or closed_loop:
+    if closed_loop:
         return 'feedback_gain > 0 (closed-loop correction)'
     if momentum is not None and np.any(momentum):
         return 'non-zero initial momentum (drift twist)'
     if redundancy != 'min_norm':
         return f'redundancy resolution {redundancy!r} (null-space term)'
-    if limits.needs_ee_error:
+    return None
+
+
+def _families_reason(families: tuple[Constraint, ...] | list[Constraint],
+                     needs_ee_error: bool) -> str | None:
+    if needs_ee_error:
         return 'end-effector tracking-error constraint (EE poses filled by the Python loop)'
-    other = [f.name for f in limits.families() if f.quantity not in QUANTITIES]
+    other = [f.name for f in families if f.quantity not in QUANTITIES]
     if other:
         return f'constraint families {other} (checked by the Python loop only)'
     return None
 
 
-def cost_path(mode_number: int, feedback_gain: float, momentum: Any, redundancy: str,
-              limits: Any, base_control: str = 'free_floating') -> str:
+def task_reason(mode_number: int, feedback_gain: float, closed_loop: bool,
+                momentum: np.ndarray | None, redundancy: str, limits: ConstraintLimits,
+                base_control: str = 'free_floating') -> str | None:
+    """The tracker-level decision from a task's fields (also before any tracker exists)."""
+    return (_task_terms_reason(mode_number, feedback_gain != 0.0 or closed_loop, momentum,
+                               redundancy, base_control)
+            or _families_reason(limits.families(), limits.needs_ee_error))
+
+
+def cost_path(mode_number: int, feedback_gain: float, momentum: np.ndarray | None,
+              redundancy: str, limits: ConstraintLimits,
+              base_control: str = 'free_floating') -> str:
     """Which per-sample cost of ``bounds.SAMPLE_COST_S`` a task's runs have.
 
     ``kernel`` where the compiled kernel takes them, else ``nullspace`` for a null-space
@@ -161,85 +179,96 @@ def cost_path(mode_number: int, feedback_gain: float, momentum: Any, redundancy:
     return 'python' if redundancy == 'min_norm' else 'nullspace'
 
 
-def tracker_cost_path(tracker: Any) -> str:
-    """:func:`cost_path` of an existing tracker."""
-    return cost_path(int(tracker.mode), tracker.task.feedback_gain,
-                     getattr(tracker, '_momentum', None), tracker.redundancy.name,
-                     tracker.limits, _control_name(tracker))
+def tracker_cost_path(tracker: RunSource) -> str:
+    """:func:`cost_path` of an existing tracker (from its run spec)."""
+    spec = tracker.run_spec()
+    m = mode()
+    if m != 'python' and _EXT is not None and _spec_reason(spec) is None:
+        return 'kernel'
+    return 'python' if spec.redundancy == 'min_norm' else 'nullspace'
 
 
-_MOTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+class _Workspace:
+    """What the kernel keeps in a :class:`~ffsm_analysis.backend.RunData` between runs."""
+
+    def __init__(self, data: RunData, ee_id: int) -> None:
+        self.model = data.model            # identity checked: the Motion borrows this model
+        self.ee_id = ee_id
+        self.motion = _EXT.Motion(data.model, int(ee_id))
+        self.families: tuple[Constraint, ...] | None = None
+        self.q0: np.ndarray | None = None
+        self.checks: Any = None
+
+    def checks_for(self, spec: RunSpec) -> Any:
+        """The extension's constraint families of ``spec`` (its limits, initial base attitude)."""
+        if self.families is not spec.families or self.q0 is not spec.q0:
+            self.checks = _checks(spec.families, spec.q0)
+            self.families, self.q0 = spec.families, spec.q0
+        return self.checks
 
 
-def _motion(system: Any) -> Any:
-    """The extension's workspace for ``system`` (its model and a Data), built once.
-
-    Kept beside the system, not on it, so that systems stay picklable and copyable.
-    """
-    mot = _MOTIONS.get(system)
-    if mot is None or mot[0] is not system.model or mot[1] != system.ee_id:
-        mot = (system.model, system.ee_id, _EXT.Motion(system.model, int(system.ee_id)))
-        _MOTIONS[system] = mot
-    return mot[2]
+def _workspace(spec: RunSpec, data: RunData) -> _Workspace:
+    ws = data.compiled
+    if (not isinstance(ws, _Workspace) or ws.model is not data.model
+            or ws.ee_id != spec.system.ee_id):
+        ws = data.compiled = _Workspace(data, spec.system.ee_id)
+    return ws
 
 
-def _checks(tracker: Any) -> Any:
-    """The extension's constraint families of ``tracker`` (its limits, initial base attitude)."""
+def _checks(families: tuple[Constraint, ...], q0: np.ndarray) -> Any:
     specs = []
-    for f in tracker.families:
+    for f in families:
         magnitude = isinstance(f, MagnitudeConstraint)
         lo, hi = ((-np.asarray(f.limit, dtype=float), np.asarray(f.limit, dtype=float))
                   if magnitude else (np.asarray(f.lo, dtype=float), np.asarray(f.hi, dtype=float)))
         specs.append((QUANTITIES[f.quantity], magnitude, bool(f.after_step), lo, hi))
-    q0 = tracker.q0
     return _EXT.Checks(specs, np.array([-q0[3], -q0[4], -q0[5], q0[6]]))
 
 
-def track(tracker: Any, early_exit: bool) -> Any | None:
-    """One run of :meth:`TrajectoryTracker.simulate` by the compiled kernel, motion and checks.
-
-    Returns the :class:`~ffsm_analysis.tracking.TrackingResult`, or None when this run takes
-    the Python loop (:func:`fallback_reason`).  The payload is already set on the system.
+class CompiledKernel:
+    """The compiled backend: one whole run of an open-loop pose-tracking spec in C++.
 
     The kernel checks every sample as it is computed, in the order of the Python block checker
     (qdot_j, q_{j+1}, Phi_b(t_{j+1}), tau_j, |w_b|_j; within a family the largest excess), and
-    with ``early_exit`` stops at the sample of the first violation, as the Python loop does:
+    with early exit stops at the sample of the first violation, as the Python loop does:
     violation, stop sample and arrays are the Python loop's.  No mass matrices or bias forces
     are kept (the Python loop keeps those of one block for its block checks).
     """
-    global _WARNED
-    reason = fallback_reason(tracker)
-    if reason is not None:
-        if _EXT is None and not _WARNED and mode() == 'auto':
-            _WARNED = True
-            _LOG.warning('%s: tracking runs on the Python loop', reason)
-        return None
-    mot = _motion(tracker.system)
-    checks = _per_tracker(tracker)[2]
-    path = tracker.path
-    vel = path.velocity
-    if not (vel.flags.c_contiguous and vel.dtype == np.float64):
-        vel = path.velocity = np.ascontiguousarray(vel, dtype=np.float64)
-    dt = float(tracker.task.dt)
-    k_tot, n = path.samples, tracker.system.n
-    q = np.array(tracker.q0, dtype=np.float64)
-    # Zeros (calloc): rows the kernel leaves unwritten (a singular first sample) read as 0.
-    qfull = np.zeros((k_tot, q.size))
-    v_arr = np.zeros((k_tot, n + 6))
-    qdd, tau = np.zeros((k_tot, n)), np.zeros((k_tot, n))
-    euler = np.zeros((k_tot, 3))
-    done, singular, sample, fam_i, index, value = mot.track(
-        vel, dt, bool(early_exit), checks, q, qfull, v_arr, qdd, tau, euler)
-    STATS['kernel_calls'] += 1
-    STATS['samples'] += done + (singular >= 0)
-    violation = None
-    if singular >= 0:
-        violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[singular], math.nan,
-                              math.nan)
-    elif sample >= 0:
-        fam = tracker.families[fam_i]
-        row = np.zeros(fam.tol.size)
-        row[index] = value
-        t = float(path.times[sample]) + (dt if fam.after_step else 0.0)
-        violation = fam.violation(row, int(index), t)
-    return tracker.result(violation, done, early_exit, qfull, v_arr, qdd, tau, euler)
+
+    name = 'compiled'
+
+    def run(self, spec: RunSpec, data: RunData) -> RunRecord:
+        """One run of ``spec`` (see :func:`fallback_reason` for which specs it takes)."""
+        if _EXT is None:
+            raise KernelUnavailable(_REASON)
+        ws = _workspace(spec, data)
+        checks = ws.checks_for(spec)
+        data.fuse(spec.last_link)
+        path = spec.path
+        # A C-contiguous float64 view of the path's velocity (a copy only if it is not one).
+        vel = np.ascontiguousarray(path.velocity, dtype=np.float64)
+        dt, k_tot, n = float(spec.dt), path.samples, spec.system.n
+        q = np.array(spec.q0, dtype=np.float64)
+        # Zeros (calloc): rows the kernel leaves unwritten (a singular first sample) read as 0.
+        qfull = np.zeros((k_tot, q.size))
+        v_arr = np.zeros((k_tot, n + 6))
+        qdd, tau = np.zeros((k_tot, n)), np.zeros((k_tot, n))
+        euler = np.zeros((k_tot, 3))
+        done, singular, sample, fam_i, index, value = ws.motion.track(
+            vel, dt, bool(spec.early_exit), checks, q, qfull, v_arr, qdd, tau, euler)
+        STATS['kernel_calls'] += 1
+        STATS['samples'] += done + (singular >= 0)
+        violation = None
+        if singular >= 0:
+            violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[singular],
+                                  math.nan, math.nan)
+        elif sample >= 0:
+            fam = spec.families[fam_i]
+            row = np.zeros(fam.tol.size)
+            row[index] = value
+            t = float(path.times[sample]) + (dt if fam.after_step else 0.0)
+            violation = fam.violation(row, int(index), t)
+        return RunRecord(violation, done, qfull, v_arr, qdd, tau, euler)
+
+
+COMPILED = CompiledKernel()

@@ -41,6 +41,7 @@ from .attitude_control import (
     rotation_vector,
     wheel_reaction_rows,
 )
+from .backend import Backend, RunData, RunRecord, RunSpec
 from .constraints import (
     AXIS_NAMES,
     Constraint,
@@ -276,14 +277,10 @@ class TrajectoryTracker:
         if task.tracked not in ('position', 'orientation'):
             raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
                             f'{task.tracked!r}')
-        self._momentum = None
-        if task.momentum is not None:
-            h0 = np.asarray(task.momentum, dtype=float)
-            if h0.shape != (6,) or not np.all(np.isfinite(h0)):
-                raise TaskError('task.initial_momentum: expected 6 finite numbers [P; L]')
-            self._momentum = h0 if np.any(h0) else None
+        # The initial momentum [P; L_G] (N s, N m s; inertial, about the CoM), None when zero.
+        self.momentum = _initial_momentum(task.momentum)
         self.limits = limits.validated(n)
-        self.families = self.limits.families()
+        self.families = tuple(self.limits.families())
         ctrl = task.base_control
         ctrl = BaseControl(str(ctrl)) if isinstance(ctrl, str) else ctrl
         self.base_control = ctrl.validated()
@@ -315,143 +312,64 @@ class TrajectoryTracker:
             PoseTracking(system, self.path, task.feedback_gain) if mode == TrackingMode.POSE
             else PositionAndBaseAttitude(system, self.path, task.feedback_gain, task.tracked,
                                          base_rot, base_w))
+        # The runs' mutable state (a private model copy with the fused payload, its pin.Data,
+        # the compiled kernel's workspace): the shared system.model is never written by a run.
+        self.run_data = RunData(system)
+        self.python_loop = PythonLoop(self)
         frame = system.model.frames[system.ee_id]
         self._ee_rot = frame.placement.rotation.copy()
         self._ee_pos = frame.placement.translation.copy()
+
+    def run_spec(self, payload: Payload | None = None, lam: float = 0.0,
+                 early_exit: bool = True,
+                 cancel: Callable[[], bool] | None = None) -> RunSpec:
+        """The :class:`~ffsm_analysis.backend.RunSpec` of one run with ``payload`` at ``lam``.
+
+        The payload enters only as the fused last link (Eq. 5); nothing is written into the
+        system's model.
+        """
+        ctrl = self.base_control
+        return RunSpec(
+            system=self.system, path=self.path, q0=self.q0, dt=float(self.task.dt),
+            families=self.families, needs_ee_error=self.limits.needs_ee_error,
+            mode=int(self.mode), closed_loop=bool(self.task.feedback_gain != 0.0
+                                                  or self.rows.closed_loop),
+            momentum=self.momentum, redundancy=self.redundancy.name,
+            base_control=str(getattr(ctrl, 'mode', ctrl or 'free_floating')),
+            last_link=self.system.fused_last_link(payload, lam), lam=float(lam),
+            early_exit=bool(early_exit), cancel=cancel)
+
+    def backend(self, spec: RunSpec) -> tuple[Backend, str | None]:
+        """The backend of a run (:func:`ffsm_analysis.kernel.select`) and why it is the loop."""
+        return kernel.select(spec, self.python_loop)
 
     def simulate(self, payload: Payload | None = None, lam: float = 0.0,
                  early_exit: bool = True,
                  cancel: Callable[[], bool] | None = None) -> TrackingResult:
         """Track the path with ``payload`` at coefficient ``lam`` (Sections 3.1 and 3.3 (4)).
 
-        The motion does not depend on the checks, so they run vectorized on blocks of
-        ``CHECK_BLOCK`` samples; the first violation reported is exactly the one a per-sample
-        check in the paper's order J* -> qdot -> q -> Phi_b -> tau (then base rate, end-effector
-        error) would find.  Joint torques are computed per block from the stored mass matrices
-        and bias forces.  ``cancel()`` is polled every ``CHECK_BLOCK`` samples of the Python loop
-        and before a compiled run (at most ~0.1 s): True raises :class:`RunCanceled`.
+        The run goes to a backend (:mod:`ffsm_analysis.backend`): the compiled kernel where
+        :func:`ffsm_analysis.kernel.select` says so (open-loop pose tracking), else the Python
+        loop (:class:`PythonLoop`), the reference.  Both give the violation a per-sample check
+        in the paper's order J* -> qdot -> q -> Phi_b -> tau (then base rate, end-effector
+        error) would find.  ``cancel()`` is polled every ``CHECK_BLOCK`` samples of the Python
+        loop and before a compiled run (at most ~0.1 s): True raises :class:`RunCanceled`.
+        The system's model is not changed (the payload is an input of the run).
         """
         if cancel is not None and cancel():
             raise RunCanceled('canceled')
-        sysm = self.system
-        sysm.set_payload(payload, lam)
-        # --- issue #13: the compiled kernel takes the run when kernel.py says so (open-loop pose
-        # tracking); None: the Python loop below, the reference. ---
-        fast = kernel.track(self, early_exit)
-        if fast is not None:
-            return fast
-        model, data = sysm.model, sysm.data
-        n, dt = sysm.n, self.task.dt
-        path, rows = self.path, self.rows
-        k_tot = path.samples
-        nv = n + 6
-        qfull = np.zeros((k_tot, 7 + n))
-        v_arr = np.zeros((k_tot, nv))
-        # Mass matrices and bias forces of the current block only (the checker's torques).
-        m_blk = np.zeros((CHECK_BLOCK, nv, nv))
-        h_blk = np.zeros((CHECK_BLOCK, nv))
-        g_map = np.zeros((nv, n))                             # [J_bm; E_n]: qdot -> v
-        g_map[6:] = np.eye(n)
-        checker = _BlockChecker(self, k_tot)
-        ee_pose = checker.ee_pose                             # filled when the EE error is checked
-        last_joint = sysm.last_joint
-        q = self.q0.copy()
-        vel_d = path.velocity
-        ee_frame = sysm.ee_id
-        potrf, potrs = lapack.dpotrf, lapack.dpotrs
-        closed_loop = rows.closed_loop
-        resolve = None if self.redundancy.name == 'min_norm' else self.redundancy.resolve
-        drift = self._momentum is not None
-        # --- issue #22: wheels (attitude_control.py); None for the paper's free-floating base.
-        ctrl = self.base_control if self.base_control.active else None
-        h_w = np.zeros((k_tot, 3)) if ctrl is not None else None
-        if ctrl is not None:
-            drift = drift or not ctrl.holds       # the controller's h_w enters as a drift twist
-            checker.wheels(h_w, self._rest_wheel_momentum(q) if ctrl.holds else np.zeros(3))
-        h_next = np.zeros(3)
-        violation = None
-        done = 0
-        block_start = 0
-        for i in range(k_tot):
-            qfull[i] = q
-            m = pin.crba(model, data, q)
-            jac = pin.computeFrameJacobian(model, data, q, ee_frame, LWA)
-            # (1) J* and J_bm (Eqs. 3-4) through the Cholesky factor of H_b.
-            c_b, info = potrf(m[:6, :6], lower=1)
-            if info != 0:
-                violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
-                                      math.nan)
-                break
-            h_inv_hbm, _ = potrs(c_b, m[:6, 6:], lower=1)
-            np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
-            if ctrl is not None and ctrl.holds:
-                hold_base_map(m, g_map[:6])                   # w_b = 0: linear rows only
-            j_star = jac @ g_map                              # J* = J_m + J_b J_bm
-            if closed_loop:
-                a, b = rows.rows(i, q, j_star, g_map[:6])
-            else:
-                a, b = j_star, vel_d[i]
-            if drift:
-                # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
-                v_drift = self._drift_twist(q, c_b, pin.centerOfMass(model, data, q), m,
-                                            ctrl, h_next)
-                b = b - rows.drift_rows(q, jac[:, :6] @ v_drift, v_drift)
-            # (2) Eq. 10: minimum-norm solution via the 6x6 normal matrix, then the redundancy
-            # resolution's self-motion (none for the paper's min_norm).
-            c_a, info = potrf(a @ a.T, lower=1)
-            if info != 0:
-                violation = Violation(ConstraintKind.SINGULARITY, -1, path.times[i], math.nan,
-                                      math.nan)
-                break
-            y, _ = potrs(c_a, b, lower=1)
-            if resolve is None:
-                v = g_map @ (a.T @ y)                         # [J_bm qdot; qdot]
-            else:
-                v = g_map @ resolve(a.T @ y, a, m, g_map[:6])
-            if drift:
-                v[:6] += v_drift
-            v_arr[i] = v
-            if ctrl is not None:
-                if ctrl.holds:
-                    h_w[i] = hold_wheel_momentum(m, v, self._local_angular_momentum(q, model,
-                                                                                   data))
-                else:                                 # PD law: h_w(t_{i+1}) from the state at t_i
-                    h_w[i] = h_next
-                    h_next = ctrl.step(h_next, self._attitude_error(q), v[3:6], dt)
-            m_blk[i - block_start] = m
-            if ee_pose is not None:
-                omi = data.oMi[last_joint]
-                ee_pose[0][i] = omi.translation + omi.rotation @ self._ee_pos
-                ee_pose[1][i] = omi.rotation @ self._ee_rot
-            h_blk[i - block_start] = pin.nonLinearEffects(model, data, q, v)
-            done = i + 1
-            # (3) joint path and base pose at t_{i+1} (Eqs. 11-13), integrated on SE(3).
-            if i + 1 < k_tot:
-                q = pin.integrate(model, q, v * dt)
-            if done - block_start >= CHECK_BLOCK or done == k_tot:
-                if cancel is not None and cancel():
-                    raise RunCanceled('canceled')
-                # Without early exit every block is filled and its first violation remembered.
-                found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
-                                      all_samples=not early_exit)
-                block_start = done
-                if early_exit and found is not None:
-                    violation = found
-                    done = checker.sample + 1          # the run ends at the violating sample
-                    break
-        if block_start < done:
-            # A singular sample ended the run inside a block: check the samples before it (with
-            # early exit an earlier violation is the run's end, as in a per-sample check).
-            found = checker.check(block_start, done, qfull, q, v_arr, m_blk, h_blk,
-                                  all_samples=not early_exit)
-            if early_exit and found is not None:
-                violation, done = found, checker.sample + 1
-        violation = violation or checker.first
-        res = self.result(violation, done, early_exit, qfull, v_arr, checker.qdd, checker.tau,
-                          checker.euler, checker.ee_error)
-        if h_w is not None:
+        spec = self.run_spec(payload, lam, early_exit, cancel)
+        backend, _ = self.backend(spec)
+        return self.record_result(spec, backend.run(spec, self.run_data))
+
+    def record_result(self, spec: RunSpec, rec: RunRecord) -> TrackingResult:
+        """The :class:`TrackingResult` of a backend's :class:`~ffsm_analysis.backend.RunRecord`."""
+        res = self.result(rec.violation, rec.done, spec.early_exit, rec.qfull, rec.v, rec.qdd,
+                          rec.tau, rec.euler, rec.ee_error)
+        if rec.wheel_momentum is not None:
             k = res.times.size
-            res.wheel_momentum, res.wheel_torque = h_w[:k].copy(), checker.h_dot[:k].copy()
+            res.wheel_momentum = rec.wheel_momentum[:k].copy()
+            res.wheel_torque = rec.wheel_torque[:k].copy()
         return res
 
     def result(self, violation: Violation | None, done: int, early_exit: bool,
@@ -486,23 +404,27 @@ class TrajectoryTracker:
 
     def _local_momentum(self, q: np.ndarray, com: np.ndarray) -> np.ndarray:
         """The initial momentum about the base origin in base axes (zeros when there is none)."""
-        if self._momentum is None:
+        if self.momentum is None:
             return np.zeros(6)
         r_b = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        p, l_g = self._momentum[:3], self._momentum[3:]
+        p, l_g = self.momentum[:3], self.momentum[3:]
         l_o = l_g + np.cross(com - q[:3], p)          # angular momentum about the base origin
         return np.r_[r_b.T @ p, r_b.T @ l_o]
 
-    def _local_angular_momentum(self, q: np.ndarray, model: Any, data: Any) -> np.ndarray | None:
-        if self._momentum is None:
+    def _local_angular_momentum(self, q: np.ndarray, model: pin.Model,
+                                data: pin.Data) -> np.ndarray | None:
+        if self.momentum is None:
             return None
         return self._local_momentum(q, pin.centerOfMass(model, data, q))[3:]
 
-    def _rest_wheel_momentum(self, q: np.ndarray) -> np.ndarray:
-        """Attitude hold's h_w of the system at rest (qdot = 0) at ``q``: h_w before t_0."""
-        if self._momentum is None:
+    def _rest_wheel_momentum(self, q: np.ndarray, model: pin.Model,
+                             data: pin.Data) -> np.ndarray:
+        """Attitude hold's h_w of the system at rest (qdot = 0) at ``q``: h_w before t_0.
+
+        ``model``/``data``: the run's workspace (its last link holds the run's payload).
+        """
+        if self.momentum is None:
             return np.zeros(3)
-        model, data = self.system.model, self.system.data
         m = pin.crba(model, data, q)
         v = np.zeros(model.nv)
         v[:6] = hold_drift(m, self._local_momentum(q, pin.centerOfMass(model, data, q)))
@@ -524,6 +446,184 @@ class TrajectoryTracker:
             out[i, 0] = np.linalg.norm(self.path.position[i] - m.translation)
             out[i, 1] = np.linalg.norm(pin.log3(self.path.rotation[i] @ m.rotation.T))
         return out
+
+
+def _initial_momentum(momentum: np.ndarray | None) -> np.ndarray | None:
+    """``TrackingTask.momentum`` validated, None when it is zero."""
+    if momentum is None:
+        return None
+    h0 = np.asarray(momentum, dtype=float)
+    if h0.shape != (6,) or not np.all(np.isfinite(h0)):
+        raise TaskError('task.initial_momentum: expected 6 finite numbers [P; L]')
+    return h0 if np.any(h0) else None
+
+
+class PythonLoop:
+    """The reference backend: the Python loop of Eqs. 10-13 with the vectorized block checker.
+
+    It runs every spec (all modes, redundancy schemes, base controls and families) of its
+    tracker, whose mode rows, redundancy resolution and base control it uses.
+    """
+
+    name = 'python'
+
+    def __init__(self, tracker: TrajectoryTracker) -> None:
+        self.tracker = tracker
+
+    def run(self, spec: RunSpec, data: RunData) -> RunRecord:
+        """One run of ``spec`` on the workspace ``data`` (its model holds the fused payload)."""
+        data.fuse(spec.last_link)
+        return _LoopRun(self.tracker, spec, data).run()
+
+
+class _LoopRun:
+    """The state of one Python-loop run (arrays of the whole run, the current block's M and h).
+
+    The motion does not depend on the checks, so they run vectorized on blocks of
+    ``CHECK_BLOCK`` samples; the first violation reported is exactly the one a per-sample check
+    in the paper's order would find.  Joint torques are computed per block from the stored mass
+    matrices and bias forces.
+    """
+
+    def __init__(self, tracker: TrajectoryTracker, spec: RunSpec, data: RunData) -> None:
+        self.tracker, self.spec = tracker, spec
+        self.model, self.data = data.model, data.data
+        sysm = spec.system
+        n = sysm.n
+        self.k_tot = k_tot = spec.samples
+        nv = n + 6
+        self.qfull = np.zeros((k_tot, 7 + n))
+        self.v_arr = np.zeros((k_tot, nv))
+        # Mass matrices and bias forces of the current block only (the checker's torques).
+        self.m_blk = np.zeros((CHECK_BLOCK, nv, nv))
+        self.h_blk = np.zeros((CHECK_BLOCK, nv))
+        self.g_map = np.zeros((nv, n))                        # [J_bm; E_n]: qdot -> v
+        self.g_map[6:] = np.eye(n)
+        self.checker = _BlockChecker(tracker, k_tot)
+        self.ee_pose = self.checker.ee_pose                   # filled when the EE error is checked
+        self.rows = tracker.rows
+        self.resolve = None if spec.redundancy == 'min_norm' else tracker.redundancy.resolve
+        self.drift = spec.momentum is not None
+        # --- issue #22: wheels (attitude_control.py); None for the paper's free-floating base.
+        ctrl = tracker.base_control
+        self.ctrl = ctrl if ctrl.active else None
+        self.h_w = np.zeros((k_tot, 3)) if self.ctrl is not None else None
+        if self.ctrl is not None:
+            self.drift = self.drift or not ctrl.holds   # the controller's h_w: a drift twist
+            before = (tracker._rest_wheel_momentum(spec.q0, self.model, self.data) if ctrl.holds
+                      else np.zeros(3))
+            self.checker.wheels(self.h_w, before)
+        self.h_next = np.zeros(3)
+
+    def run(self) -> RunRecord:
+        """Samples 0 .. k-1 (Eqs. 10-13), checked per block; stops at the first violation."""
+        spec, checker = self.spec, self.checker
+        early_exit, cancel, dt = spec.early_exit, spec.cancel, spec.dt
+        model, k_tot = self.model, self.k_tot
+        q = np.array(spec.q0, dtype=float)
+        violation = None
+        done = block_start = 0
+        for i in range(k_tot):
+            self.qfull[i] = q
+            v = self.sample(i, q)
+            if v is None:
+                violation = Violation(ConstraintKind.SINGULARITY, -1, spec.path.times[i],
+                                      math.nan, math.nan)
+                break
+            done = i + 1
+            # (3) joint path and base pose at t_{i+1} (Eqs. 11-13), integrated on SE(3).
+            if i + 1 < k_tot:
+                q = pin.integrate(model, q, v * dt)
+            if done - block_start >= CHECK_BLOCK or done == k_tot:
+                if cancel is not None and cancel():
+                    raise RunCanceled('canceled')
+                # Without early exit every block is filled and its first violation remembered.
+                found = self.check(block_start, done, q)
+                block_start = done
+                if early_exit and found is not None:
+                    violation = found
+                    done = checker.sample + 1          # the run ends at the violating sample
+                    break
+        if block_start < done:
+            # A singular sample ended the run inside a block: check the samples before it (with
+            # early exit an earlier violation is the run's end, as in a per-sample check).
+            found = self.check(block_start, done, q)
+            if early_exit and found is not None:
+                violation, done = found, checker.sample + 1
+        return RunRecord(violation or checker.first, done, self.qfull, self.v_arr, checker.qdd,
+                         checker.tau, checker.euler, checker.ee_error, self.h_w,
+                         checker.h_dot if self.h_w is not None else None)
+
+    def check(self, i0: int, i1: int, q_next: np.ndarray) -> Violation | None:
+        """The block checker on samples [i0, i1) (``q_next``: the state after sample i1 - 1)."""
+        return self.checker.check(i0, i1, self.qfull, q_next, self.v_arr, self.m_blk,
+                                  self.h_blk, all_samples=not self.spec.early_exit)
+
+    def sample(self, i: int, q: np.ndarray) -> np.ndarray | None:
+        """Velocity ``v_i = [v_b; qdot_i]`` of sample i (Eqs. 3-4 and 10), None when singular.
+
+        Stores v_i, M_i and h_i (block rows) and the wheel momentum and EE pose where needed.
+        """
+        model, data, g_map = self.model, self.data, self.g_map
+        potrf, potrs = lapack.dpotrf, lapack.dpotrs
+        m = pin.crba(model, data, q)
+        jac = pin.computeFrameJacobian(model, data, q, self.spec.system.ee_id, LWA)
+        # (1) J* and J_bm (Eqs. 3-4) through the Cholesky factor of H_b.
+        c_b, info = potrf(m[:6, :6], lower=1)
+        if info != 0:
+            return None
+        h_inv_hbm, _ = potrs(c_b, m[:6, 6:], lower=1)
+        np.negative(h_inv_hbm, out=g_map[:6])          # J_bm (local) = -H_b^-1 H_bm
+        ctrl = self.ctrl
+        if ctrl is not None and ctrl.holds:
+            hold_base_map(m, g_map[:6])                   # w_b = 0: linear rows only
+        j_star = jac @ g_map                              # J* = J_m + J_b J_bm
+        rows = self.rows
+        if rows.closed_loop:
+            a, b = rows.rows(i, q, j_star, g_map[:6], data)
+        else:
+            a, b = j_star, self.spec.path.velocity[i]
+        if self.drift:
+            # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
+            v_drift = self.tracker._drift_twist(q, c_b, pin.centerOfMass(model, data, q), m,
+                                                ctrl, self.h_next)
+            b = b - rows.drift_rows(q, jac[:, :6] @ v_drift, v_drift)
+        # (2) Eq. 10: minimum-norm solution via the 6x6 normal matrix, then the redundancy
+        # resolution's self-motion (none for the paper's min_norm).
+        c_a, info = potrf(a @ a.T, lower=1)
+        if info != 0:
+            return None
+        y, _ = potrs(c_a, b, lower=1)
+        if self.resolve is None:
+            v = g_map @ (a.T @ y)                         # [J_bm qdot; qdot]
+        else:
+            v = g_map @ self.resolve(a.T @ y, a, m, g_map[:6])
+        if self.drift:
+            v[:6] += v_drift
+        self.store(i, q, m, v)
+        return v
+
+    def store(self, i: int, q: np.ndarray, m: np.ndarray, v: np.ndarray) -> None:
+        """Keep sample i: v_i, the wheels' h_w (issue #22), M_i, the EE pose, h_i."""
+        model, data = self.model, self.data
+        self.v_arr[i] = v
+        ctrl = self.ctrl
+        if ctrl is not None:
+            if ctrl.holds:
+                self.h_w[i] = hold_wheel_momentum(
+                    m, v, self.tracker._local_angular_momentum(q, model, data))
+            else:                                     # PD law: h_w(t_{i+1}) from the state at t_i
+                self.h_w[i] = self.h_next
+                self.h_next = ctrl.step(self.h_next, self.tracker._attitude_error(q), v[3:6],
+                                        self.spec.dt)
+        row = i % CHECK_BLOCK
+        self.m_blk[row] = m
+        if self.ee_pose is not None:
+            sysm = self.spec.system
+            omi = data.oMi[sysm.last_joint]
+            self.ee_pose[0][i] = omi.translation + omi.rotation @ self.tracker._ee_pos
+            self.ee_pose[1][i] = omi.rotation @ self.tracker._ee_rot
+        self.h_blk[row] = pin.nonLinearEffects(model, data, q, v)
 
 
 CHECK_BLOCK = 32

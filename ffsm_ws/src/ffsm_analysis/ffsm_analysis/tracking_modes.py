@@ -44,16 +44,22 @@ class ModeRows:
         self._ee_rot = frame.placement.rotation.copy()
         self._ee_pos = frame.placement.translation.copy()
 
-    def _ee_errors(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Position error and end-effector rotation at sample i (kinematics of the last crba)."""
-        omi = self.system.data.oMi[self.system.last_joint]
+    def _ee_errors(self, i: int, data: pin.Data | None) -> tuple[np.ndarray, np.ndarray]:
+        """Position error and end-effector rotation at sample i (kinematics of the last crba).
+
+        ``data``: the ``pin.Data`` that crba filled (a run's workspace), else the system's.
+        """
+        omi = (self.system.data if data is None else data).oMi[self.system.last_joint]
         r_e = omi.rotation @ self._ee_rot
         e_p = self.path.position[i] - (omi.translation + omi.rotation @ self._ee_pos)
         return e_p, r_e
 
-    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
-             j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(A, b)`` of Eq. 10 at sample i (``j_bm``: the 6 x n local base Jacobian)."""
+    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray, j_bm: np.ndarray,
+             data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` of Eq. 10 at sample i (``j_bm``: the 6 x n local base Jacobian).
+
+        ``data``: the ``pin.Data`` of the crba at ``q`` (None: the system's own).
+        """
         raise NotImplementedError
 
     def drift_rows(self, q: np.ndarray, ee_drift: np.ndarray,
@@ -69,11 +75,11 @@ class PoseTracking(ModeRows):
         super().__init__(system, path, gain)
         self.closed_loop = gain > 0.0
 
-    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
-             j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray, j_bm: np.ndarray,
+             data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray]:
         if not self.closed_loop:
             return j_star, self.path.velocity[i]
-        e_p, r_e = self._ee_errors(i)
+        e_p, r_e = self._ee_errors(i, data)
         e_r = pin.log3(self.path.rotation[i] @ r_e.T)
         return j_star, self.path.velocity[i] + self.gain * np.r_[e_p, e_r]
 
@@ -92,9 +98,9 @@ class PositionAndBaseAttitude(ModeRows):
         self.base_rot = base_rot
         self.base_w = base_w
 
-    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
-             j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        e_p, r_e = self._ee_errors(i)
+    def rows(self, i: int, q: np.ndarray, j_star: np.ndarray, j_bm: np.ndarray,
+             data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray]:
+        e_p, r_e = self._ee_errors(i, data)
         r_b = _base_rotation(q)
         e_b = pin.log3(self.base_rot[i] @ r_b.T)
         rows = self.rows_slice

@@ -88,8 +88,8 @@ def test_no_import_circles():
 
 # Functions over MAX_FUNCTION_LINES (issue #23, item 5): the ones that were longer when the
 # check came in, at their length then.  They may shrink (then lower or drop the entry), never
-# grow; a new long function fails.  Splitting these (``TrajectoryTracker.simulate``, the Python
-# loop of Eqs. 10-13, first) is open work of issue #23.
+# grow; a new long function fails.  Splitting these is open work of issue #23
+# (``TrajectoryTracker.simulate``, once 134 lines, is split: tracking.PythonLoop / _LoopRun).
 MAX_FUNCTION_LINES = 60
 LONG_FUNCTIONS = {
     ('atlas.py', 'run_atlas'): 71,
@@ -107,7 +107,6 @@ LONG_FUNCTIONS = {
     ('sweeps.py', 'configuration_sweep'): 64,
     ('time_optimal.py', 'time_optimal_timing'): 73,
     ('tracking.py', 'check'): 64,
-    ('tracking.py', 'simulate'): 134,
 }
 
 

@@ -35,7 +35,11 @@ def run(sc, control, lam=LAM, momentum=None, limits=None, **task):
     tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('B'), base_control=control,
                                               momentum=momentum, **task),
                            limits or sc.limits)
-    return tr, tr.simulate(sc.payload, lam, early_exit=False)
+    res = tr.simulate(sc.payload, lam, early_exit=False)
+    # A run leaves the system's model as loaded (the payload is its input): the checks here
+    # evaluate the system's own dynamics, so the run's payload is fused there explicitly.
+    sc.system.set_payload(sc.payload, lam)
+    return tr, res
 
 
 def pd(omega, zeta=1.0, **kw):

@@ -26,7 +26,11 @@ def sc():
 def _run(sc, scheme, gain=1.0, lam=0.3, **kw):
     tr = TrajectoryTracker(sc.system, sc.task(sc.configuration('A'), redundancy=scheme,
                                               redundancy_gain=gain, **kw), sc.limits)
-    return tr, tr.simulate(sc.payload, lam, early_exit=False)
+    res = tr.simulate(sc.payload, lam, early_exit=False)
+    # A run leaves the system's model as loaded (the payload is its input); the second
+    # formulations below evaluate the system's own model, so the payload is fused there.
+    sc.system.set_payload(sc.payload, lam)
+    return tr, res
 
 
 @pytest.mark.parametrize('scheme', NULL_SPACE)
