@@ -225,6 +225,22 @@ def _checks(families: tuple[Constraint, ...], q0: np.ndarray) -> Any:
     return _EXT.Checks(specs, np.array([-q0[3], -q0[4], -q0[5], q0[6]]))
 
 
+_F8 = np.dtype(np.float64)
+
+
+def _c_float64(a: np.ndarray) -> np.ndarray:
+    """``a`` when the extension takes it as is, else a C-contiguous float64 copy.
+
+    The extension compares dtype objects by identity: an array unpickled in another process
+    carries an equal but distinct float64 dtype, so it is copied into a fresh array too.
+    """
+    if a.dtype is _F8 and a.flags.c_contiguous:
+        return a
+    out = np.empty(a.shape)
+    out[...] = a
+    return out
+
+
 class CompiledKernel:
     """The compiled backend: one whole run of an open-loop pose-tracking spec in C++.
 
@@ -245,10 +261,10 @@ class CompiledKernel:
         checks = ws.checks_for(spec)
         data.fuse(spec.last_link)
         path = spec.path
-        # A C-contiguous float64 view of the path's velocity (a copy only if it is not one).
-        vel = np.ascontiguousarray(path.velocity, dtype=np.float64)
+        vel = _c_float64(path.velocity)          # the path's own array, a copy only if needed
         dt, k_tot, n = float(spec.dt), path.samples, spec.system.n
-        q = np.array(spec.q0, dtype=np.float64)
+        q = np.empty(spec.q0.shape)
+        q[:] = spec.q0
         # Zeros (calloc): rows the kernel leaves unwritten (a singular first sample) read as 0.
         qfull = np.zeros((k_tot, q.size))
         v_arr = np.zeros((k_tot, n + 6))
