@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from typing import Any
+from types import ModuleType
 
 import numpy as np
 
@@ -43,7 +43,7 @@ class KernelUnavailable(RuntimeError):
     """``FFSM_KERNEL=compiled`` but the extension cannot be loaded."""
 
 
-def _load() -> tuple[Any, str]:
+def _load() -> tuple[ModuleType | None, str]:
     import pinocchio  # noqa: F401  (registers pin.Model with boost.python before the kernel)
 
     try:
@@ -197,9 +197,9 @@ class _Workspace:
         self.motion = _EXT.Motion(data.model, int(ee_id))
         self.families: tuple[Constraint, ...] | None = None
         self.q0: np.ndarray | None = None
-        self.checks: Any = None
+        self.checks: object = None            # the extension's Checks (opaque)
 
-    def checks_for(self, spec: RunSpec) -> Any:
+    def checks_for(self, spec: RunSpec) -> object:
         """The extension's constraint families of ``spec`` (its limits, initial base attitude)."""
         if self.families is not spec.families or self.q0 is not spec.q0:
             self.checks = _checks(spec.families, spec.q0)
@@ -215,7 +215,7 @@ def _workspace(spec: RunSpec, data: RunData) -> _Workspace:
     return ws
 
 
-def _checks(families: tuple[Constraint, ...], q0: np.ndarray) -> Any:
+def _checks(families: tuple[Constraint, ...], q0: np.ndarray) -> object:
     specs = []
     for f in families:
         magnitude = isinstance(f, MagnitudeConstraint)

@@ -328,14 +328,13 @@ class TrajectoryTracker:
         The payload enters only as the fused last link (Eq. 5); nothing is written into the
         system's model.
         """
-        ctrl = self.base_control
         return RunSpec(
             system=self.system, path=self.path, q0=self.q0, dt=float(self.task.dt),
             families=self.families, needs_ee_error=self.limits.needs_ee_error,
             mode=int(self.mode), closed_loop=bool(self.task.feedback_gain != 0.0
                                                   or self.rows.closed_loop),
             momentum=self.momentum, redundancy=self.redundancy.name,
-            base_control=str(getattr(ctrl, 'mode', ctrl or 'free_floating')),
+            base_control=str(self.base_control.mode),
             last_link=self.system.fused_last_link(payload, lam), lam=float(lam),
             early_exit=bool(early_exit), cancel=cancel)
 

@@ -13,10 +13,12 @@
 // then the constraint families (Checks, built from ffsm_analysis.constraints) in the paper's
 // order.  With early exit the run ends at the sample of the first violation, as the Python loop
 // does (its block checks find the same sample), so the violation and the arrays are its own.
-// The pinocchio::Model is the live pin.Model of the Python side (payload fused by
-// FreeFloatingManipulator.set_payload), reached through boost.python's converter registry, so
-// nothing of the model is copied and the call sequence runs against the same libpinocchio the
-// pin wheel ships (its explicit template instantiations: no algorithm is compiled here).
+// The pinocchio::Model is a pin.Model of the Python side: the private copy that the tracker's
+// run workspace owns (ffsm_analysis.backend.RunData; each run writes its payload-fused last link
+// there, never into the system's shared model), reached through boost.python's converter
+// registry, so nothing of the model is copied here and the call sequence runs against the same
+// libpinocchio the pin wheel ships (its explicit template instantiations: no algorithm is
+// compiled here).
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -152,7 +154,7 @@ inline void relative_euler(const double * c, const double * quat, double * out)
   out[2] = std::atan2(2.0 * (rw * rx + ry * rz), 1.0 - 2.0 * (rx * rx + ry * ry));
 }
 
-// The workspace of one manipulator: the model (borrowed, kept alive) and its own Data.
+// The kernel's side of a run workspace: its model (borrowed, kept alive) and its own Data.
 class Motion
 {
 public:
