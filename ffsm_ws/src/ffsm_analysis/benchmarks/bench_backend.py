@@ -7,7 +7,8 @@ Run from the package root::
 Prints, per scenario and configuration, the *minimum* wall time over ``--repeat`` runs (the
 minimum, not the median: on a shared machine the load only adds time) of
 
-* ``mlcc``: :func:`~ffsm_analysis.mlcc.evaluate_mlcc` of one tracker (the MLCC hot path, ~40-60
+* ``mlcc``: :func:`~ffsm_analysis.capacity.mlcc.evaluate_mlcc` of one tracker (the MLCC hot path,
+~40-60
   early-exit runs);
 * ``run``: one complete 801-sample run at lambda = 0.1 (``simulate``, early exit off);
 * ``exit``: one early-exit run at lambda = 0.1 (where the per-run Python around a backend,
@@ -32,10 +33,10 @@ try:
 except ImportError:  # running from the source tree without the workspace sourced
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ffsm_analysis import kernel  # noqa: E402
-from ffsm_analysis.config import load_scenario  # noqa: E402
-from ffsm_analysis.mlcc import evaluate_mlcc  # noqa: E402
-from ffsm_analysis.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.capacity.mlcc import evaluate_mlcc  # noqa: E402
+from ffsm_analysis.motion import kernel  # noqa: E402
+from ffsm_analysis.motion.tracking import TrajectoryTracker  # noqa: E402
+from ffsm_analysis.scenario.config import load_scenario  # noqa: E402
 
 
 def best_time(fn, repeat: int) -> float:

@@ -111,10 +111,10 @@ LONG_FUNCTIONS = {
     ('nodes/analysis_node.py', '__init__'): 86,
     ('nodes/analysis_node.py', '_run_optimization'): 66,
     ('nodes/conversions.py', 'task_fields_from_msg'): 71,
-    ('pso.py', 'particle_swarm'): 73,
-    ('sweeps.py', 'configuration_sweep'): 64,
-    ('time_optimal.py', 'time_optimal_timing'): 73,
-    ('tracking.py', 'check'): 64,
+    ('optimization/pso.py', 'particle_swarm'): 73,
+    ('study/sweeps.py', 'configuration_sweep'): 64,
+    ('capacity/time_optimal.py', 'time_optimal_timing'): 73,
+    ('motion/tracking.py', 'check'): 64,
 }
 
 

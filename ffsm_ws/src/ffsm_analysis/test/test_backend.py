@@ -25,10 +25,10 @@ import golden
 import numpy as np
 import pytest
 
-from ffsm_analysis import kernel
-from ffsm_analysis.backend import RunData, RunSpec
-from ffsm_analysis.config import load_scenario
-from ffsm_analysis.tracking import PythonLoop, TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion import kernel
+from ffsm_analysis.motion.backend import RunData, RunSpec
+from ffsm_analysis.motion.tracking import PythonLoop, TrackingMode, TrajectoryTracker
+from ffsm_analysis.scenario.config import load_scenario
 
 LAM = 0.35          # a payload that changes the motion (the variant's lambda_max is ~0.24-0.57)
 CONF = 'A'

@@ -14,7 +14,7 @@
 // order.  With early exit the run ends at the sample of the first violation, as the Python loop
 // does (its block checks find the same sample), so the violation and the arrays are its own.
 // The pinocchio::Model is a pin.Model of the Python side: the private copy that the tracker's
-// run workspace owns (ffsm_analysis.backend.RunData; each run writes its payload-fused last link
+// run workspace owns (ffsm_analysis.motion.backend.RunData; each run writes its payload-fused last link
 // there, never into the system's shared model), reached through boost.python's converter
 // registry, so nothing of the model is copied here and the call sequence runs against the same
 // libpinocchio the pin wheel ships (its explicit template instantiations: no algorithm is

@@ -151,7 +151,7 @@ class FreeFloatingManipulator:
 
         The bare link (a copy) without a payload or at zero mass.  Nothing is written: a
         tracking run takes this body as an input (its workspace's model holds it,
-        :class:`~ffsm_analysis.backend.RunData`), so the shared ``model`` stays as loaded.
+        :class:`~ffsm_analysis.motion.backend.RunData`), so the shared ``model`` stays as loaded.
         """
         inertia = None if payload is None else payload.inertia_of(lam)
         if inertia is None:

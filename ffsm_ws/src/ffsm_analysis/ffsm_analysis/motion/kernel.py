@@ -27,8 +27,8 @@ from types import ModuleType
 
 import numpy as np
 
-from .backend import Backend, RunData, RunRecord, RunSource, RunSpec
-from .constraints import (
+from ffsm_analysis.motion.backend import Backend, RunData, RunRecord, RunSource, RunSpec
+from ffsm_analysis.motion.constraints import (
     Constraint,
     ConstraintKind,
     ConstraintLimits,
@@ -190,7 +190,7 @@ def tracker_cost_path(tracker: RunSource) -> str:
 
 
 class _Workspace:
-    """What the kernel keeps in a :class:`~ffsm_analysis.backend.RunData` between runs."""
+    """What the kernel keeps in a :class:`~ffsm_analysis.motion.backend.RunData` between runs."""
 
     def __init__(self, data: RunData, ee_id: int) -> None:
         self.model = data.model            # identity checked: the Motion borrows this model

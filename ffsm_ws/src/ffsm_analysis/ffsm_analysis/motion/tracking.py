@@ -45,8 +45,8 @@ from ffsm_analysis.motion.attitude_control import (
     rotation_vector,
     wheel_reaction_rows,
 )
-from .backend import Backend, RunData, RunRecord, RunSpec
-from .constraints import (
+from ffsm_analysis.motion.backend import Backend, RunData, RunRecord, RunSpec
+from ffsm_analysis.motion.constraints import (
     AXIS_NAMES,
     Constraint,
     ConstraintKind,
@@ -331,7 +331,7 @@ class TrajectoryTracker:
     def run_spec(self, payload: Payload | None = None, lam: float = 0.0,
                  early_exit: bool = True,
                  cancel: Callable[[], bool] | None = None) -> RunSpec:
-        """The :class:`~ffsm_analysis.backend.RunSpec` of one run with ``payload`` at ``lam``.
+        """The :class:`~.backend.RunSpec` of one run with ``payload`` at ``lam``.
 
         The payload enters only as the fused last link (Eq. 5); nothing is written into the
         system's model.
@@ -347,7 +347,7 @@ class TrajectoryTracker:
             early_exit=bool(early_exit), cancel=cancel)
 
     def backend(self, spec: RunSpec) -> tuple[Backend, str | None]:
-        """The backend of a run (:func:`ffsm_analysis.kernel.select`) and why it is the loop."""
+        """The backend of a run (:func:`~.kernel.select`) and why it is the loop."""
         return kernel.select(spec, self.python_loop)
 
     def simulate(self, payload: Payload | None = None, lam: float = 0.0,
@@ -355,8 +355,9 @@ class TrajectoryTracker:
                  cancel: Callable[[], bool] | None = None) -> TrackingResult:
         """Track the path with ``payload`` at coefficient ``lam`` (Sections 3.1 and 3.3 (4)).
 
-        The run goes to a backend (:mod:`ffsm_analysis.backend`): the compiled kernel where
-        :func:`ffsm_analysis.kernel.select` says so (open-loop pose tracking), else the Python
+        The run goes to a backend (:mod:`ffsm_analysis.motion.backend`): the compiled kernel where
+        :func:`ffsm_analysis.motion.kernel.select` says so (open-loop pose tracking), else the
+        Python
         loop (:class:`PythonLoop`), the reference.  Both give the violation a per-sample check
         in the paper's order J* -> qdot -> q -> Phi_b -> tau (then base rate, end-effector
         error) would find.  ``cancel()`` is polled every ``CHECK_BLOCK`` samples of the Python
@@ -370,7 +371,7 @@ class TrajectoryTracker:
         return self.record_result(spec, backend.run(spec, self.run_data))
 
     def record_result(self, spec: RunSpec, rec: RunRecord) -> TrackingResult:
-        """The :class:`TrackingResult` of a backend's :class:`~ffsm_analysis.backend.RunRecord`."""
+        """The :class:`TrackingResult` of a backend's :class:`~.backend.RunRecord`."""
         res = self.result(rec.violation, rec.done, spec.early_exit, rec.qfull, rec.v, rec.qdd,
                           rec.tau, rec.euler, rec.ee_error)
         if rec.wheel_momentum is not None:

@@ -1,22 +1,24 @@
 """The backend boundary of a tracking run: what goes in, where it runs, what comes out (issue #23).
 
-A run of :meth:`TrajectoryTracker.simulate <ffsm_analysis.tracking.TrajectoryTracker.simulate>`
+A run of :meth:`TrajectoryTracker.simulate
+<ffsm_analysis.motion.tracking.TrajectoryTracker.simulate>`
 is split as in Pinocchio and crocoddyl (``Model``/``Data``):
 
 * :class:`RunSpec`: the run's immutable inputs (frozen): the manipulator, the sampled path, the
   initial state, the constraint families, the task terms the backends choose by, and the payload
   as an *input*: the last link's spatial inertia with the payload fused at lambda (Eq. 5,
   :meth:`FreeFloatingManipulator.fused_last_link
-  <ffsm_analysis.free_floating.FreeFloatingManipulator.fused_last_link>`), lambda and early exit.
+  <ffsm_analysis.model.free_floating.FreeFloatingManipulator.fused_last_link>`), lambda and early
+  exit.
 * :class:`RunData`: the mutable state a run writes, one per tracker: a private copy of the
   system's ``pin.Model`` (its last link holds the fused body of the current run), its
   ``pin.Data`` and the compiled kernel's workspace.  The system's shared model is never written
   by a run, so trackers with different lambda on one system do not interfere.
 * :class:`Backend`: ``run(spec, data) -> RunRecord``.  Two implementations: the Python loop
   (``tracking.PythonLoop``, the reference) and the compiled kernel (``kernel.COMPILED``);
-  :func:`ffsm_analysis.kernel.select` is the one place that chooses between them.
+  :func:`ffsm_analysis.motion.kernel.select` is the one place that chooses between them.
 * :class:`RunRecord`: the arrays and the first violation of one run, from which the tracker
-  builds its :class:`~ffsm_analysis.tracking.TrackingResult`.
+  builds its :class:`~ffsm_analysis.motion.tracking.TrackingResult`.
 """
 
 from __future__ import annotations
@@ -28,9 +30,9 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from .constraints import Constraint, Violation
-from .free_floating import FreeFloatingManipulator
-from .trajectory import CartesianPath
+from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.motion.constraints import Constraint, Violation
+from ffsm_analysis.motion.trajectory import CartesianPath
 
 __all__ = ['Backend', 'RunData', 'RunRecord', 'RunSource', 'RunSpec']
 
@@ -69,7 +71,7 @@ class RunSpec:
 
 
 class RunSource(Protocol):
-    """What builds run specs (a :class:`~ffsm_analysis.tracking.TrajectoryTracker`)."""
+    """What builds run specs (a :class:`~ffsm_analysis.motion.tracking.TrajectoryTracker`)."""
 
     def run_spec(self, payload: object = None, lam: float = 0.0,
                  early_exit: bool = True) -> RunSpec:
