@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ConstraintLimits.msg"
   "msg/ConstraintMargins.msg"
   "msg/DurationCapacity.msg"
+  "msg/FamilyLimit.msg"
+  "msg/FamilyMargin.msg"
   "msg/FeasibilityResult.msg"
   "msg/InitialConfigurationResult.msg"
   "msg/JointDescription.msg"

@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         r = optimize_initial_configuration(scenario, settings, ex, progress,
                                            minimize=a.minimize, task_overrides=overrides)
 
-    binding = None if r.mlcc is None else getattr(r.mlcc.binding[0], 'name', r.mlcc.binding[0])
+    binding = None if r.mlcc is None else r.mlcc.binding.kind_name.upper()
     per_eval = r.wall_time / max(r.evaluations, 1)
     summary = {
         'scenario': r.scenario, 'minimize': r.minimize, 'workers': ex.workers,

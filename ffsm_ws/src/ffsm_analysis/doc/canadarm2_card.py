@@ -138,7 +138,7 @@ def card_row(sc: Scenario, distance: float, duration: float) -> Row:
     task = translation_task(sc, q, distance, duration)
     limits = tight(sc.limits)
     res = evaluate_mlcc(TrajectoryTracker(sc.system, task, limits), sc.payload, SEARCH)
-    kind, index = ConstraintKind(int(res.binding[0])), int(res.binding[1])
+    kind, index = ConstraintKind(int(res.binding.kind)), int(res.binding.index)
     name = index_name(kind, index, sc.system.joint_names)
     families = {}
     for fam in FAMILIES:

@@ -199,19 +199,19 @@ def binding_slope(tracker: TrajectoryTracker, payload: Payload, res: MlccResult,
     The paper's search trace implies >= 1.8e3 N m (A, torque) and >= 48 deg (B, attitude)
     (paper_forensics.md, section 2).
     """
-    kind, index = res.binding[0], res.binding[1]
+    kind, index = res.binding.kind, res.binding.index
     if not res.competent or res.lambda_max >= 1.0 or kind not in (
             ConstraintKind.JOINT_TORQUE, ConstraintKind.BASE_ATTITUDE, ConstraintKind.JOINT_RATE):
         return math.nan
     lam = res.lambda_max
-    f0, f1 = (abs(tracker.simulate(payload, x, early_exit=False).peak(kind, index)[3])
+    f0, f1 = (abs(tracker.simulate(payload, x, early_exit=False).peak(kind, index).value)
               for x in (lam, lam + step))
     return (f1 - f0) / step
 
 
 def binding_name(res: MlccResult) -> str:
     """Short label of the binding constraint, e.g. ``tau2``, ``qdot1``, ``gamma_b (x)``."""
-    kind, index = res.binding[0], res.binding[1]
+    kind, index = res.binding.kind, res.binding.index
     if res.competent and res.lambda_max >= 1.0:
         return 'none (feasible at 1)'
     if kind == ConstraintKind.BASE_ATTITUDE:
@@ -243,10 +243,10 @@ def slope_text(res: MlccResult, slope: float) -> str:
     """Slope with its unit: N m (torque) or deg (attitude, rate in deg/s) per unit lambda."""
     if math.isnan(slope):
         return '-'
-    if res.binding[0] == ConstraintKind.JOINT_TORQUE:
+    if res.binding.kind == ConstraintKind.JOINT_TORQUE:
         return f'{slope:.3g} N m'
-    return f'{math.degrees(slope):.3g} deg' + ('/s' if res.binding[0] == ConstraintKind.JOINT_RATE
-                                               else '')
+    rate = res.binding.kind == ConstraintKind.JOINT_RATE
+    return f'{math.degrees(slope):.3g} deg' + ('/s' if rate else '')
 
 
 def format_table(rows: list[dict]) -> str:

@@ -94,9 +94,9 @@ def binding_name(res: MlccResult) -> str:
     """Short label of the binding constraint, e.g. ``tau2``, ``qdot1``, ``gamma_b (x)``."""
     if res.competent and res.lambda_max >= 1.0:
         return 'none (feasible at 1)'
-    name = constraint_name(res.binding[0], res.binding[1])
+    name = constraint_name(res.binding.kind, res.binding.index)
     # Incompetent: the first violation at lambda = 0 (evaluate_mlcc's binding then).
-    return name if res.competent else f'incompetent ({name} at {res.binding[2]:.1f} s)'
+    return name if res.competent else f'incompetent ({name} at {res.binding.time:.1f} s)'
 
 
 def constraint_name(kind: ConstraintKind, index: int) -> str:
@@ -231,7 +231,7 @@ def write_figure(rows: list[dict], path: Path) -> Path:
                         color=COLORS[scheme], lw=1.2, alpha=0.8)
                 for g, res in pts:
                     ax.plot(g, res.lambda_max, color=COLORS[scheme], ls='none', ms=6,
-                            marker=MARKERS.get(res.binding[0], ('x', ''))[0],
+                            marker=MARKERS.get(res.binding.kind, ('x', ''))[0],
                             mfc=COLORS[scheme] if res.competent else 'none')
             ref = [r['result'].lambda_max for r in sel if r['scheme'] == 'min_norm']
             if ref and all(r['result'].lambda_max == ref[0] for r in sel):

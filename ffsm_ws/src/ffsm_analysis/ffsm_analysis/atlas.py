@@ -352,10 +352,9 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status='error', message=str(exc)[:500])
         return row
-    kind = m.binding[0]
     row.update(status='ok' if m.competent else 'incompetent', competent=bool(m.competent),
-               lambda_max=float(m.lambda_max), binding=getattr(kind, 'name', str(kind)).lower(),
-               binding_index=int(m.binding[1]), binding_time=float(m.binding[2]),
+               lambda_max=float(m.lambda_max), binding=m.binding.kind_name,
+               binding_index=int(m.binding.index), binding_time=float(m.binding.time),
                evaluations=int(m.evaluations))
     for f in m.family_limits or []:
         row[FAMILY_PREFIX + f.name] = float(f.lambda_limit)

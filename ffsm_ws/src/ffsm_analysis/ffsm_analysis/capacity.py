@@ -231,7 +231,7 @@ def evaluate_capacity(tracker: Any, payload: Any, settings: SearchSettings | Non
         if fam is not None and fam.kind == ConstraintKind.SINGULARITY:
             res.binding = Binding(ConstraintKind.SINGULARITY, -1, fam.time, math.nan, math.nan)
         elif fam is not None and fam.index >= 0:
-            res.binding = Binding.of(res.motion.peak(fam.kind, fam.index))
+            res.binding = res.motion.peak(fam.kind, fam.index)
     upper = upper_lam = None
     if res.competent and above:
         upper_lam = min(e.lam for e in above)

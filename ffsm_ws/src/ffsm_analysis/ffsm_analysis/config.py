@@ -109,15 +109,6 @@ def is_shipped_scenario(path: str | Path) -> bool:
     return Path(path).resolve().parent in shipped_config_dirs()
 
 
-def _deg_or_rad(section: dict, key: str, n: int, default: float) -> np.ndarray:
-    if key in section:
-        v = np.asarray(section[key], dtype=float)
-    else:
-        v = np.radians(np.asarray(section.get(key + '_deg', section.get(key + '_deg_s', default)),
-                                  dtype=float))
-    return np.broadcast_to(v, (n,)).astype(float)
-
-
 def model_limits(system: FreeFloatingManipulator) -> dict[str, np.ndarray]:
     """Joint limits the model itself gives (URDF ``<limit>``, DH YAML ``limits``).
 
@@ -154,35 +145,16 @@ def parse_limits(section: dict, n: int, system: FreeFloatingManipulator | None =
                  ) -> ConstraintLimits:
     """Constraint limits: the scenario section (degree keys allowed) over the model's limits.
 
-    Without ``system`` the paper's values are the defaults (+-180 deg, 1 deg/s, +-500 N m).
+    Every registered family's fields (:class:`~ffsm_analysis.constraints.LimitField`: SI key or
+    ``_deg`` keys, its default).  Without ``system`` the paper's values are the defaults of the
+    joint limits (+-180 deg, 1 deg/s, +-500 N m).
     """
     lim = model_limits(system) if system is not None else {
         'q_min': np.radians(np.full(n, -180.0)), 'q_max': np.radians(np.full(n, 180.0)),
         'qdot_max': np.radians(np.full(n, 1.0)), 'tau_min': np.full(n, -500.0),
         'tau_max': np.full(n, 500.0)}
 
-    def pick(name: str) -> np.ndarray:
-        if any(k in section for k in (name, name + '_deg', name + '_deg_s')):
-            return _deg_or_rad(section, name, n, 0.0)
-        return lim[name]
-
-    return ConstraintLimits(
-        q_min=pick('q_min'), q_max=pick('q_max'), qdot_max=pick('qdot_max'),
-        tau_min=pick('tau_min'), tau_max=pick('tau_max'),
-        base_attitude_max=_deg_or_rad(section, 'base_attitude_max', 3, 5.0),
-        tol_q=_deg_or_rad(section, 'tol_q', n, 5.0),
-        tol_qdot=_deg_or_rad(section, 'tol_qdot', n, 0.1),
-        tol_tau=np.broadcast_to(np.asarray(section.get('tol_tau', 5.0), float), (n,)).copy(),
-        tol_base_attitude=_deg_or_rad(section, 'tol_base_attitude', 3, 0.02),
-        base_rate_max=_scalar(section, 'base_rate_max'),
-        ee_position_error_max=float(section.get('ee_position_error_max', 0.0)),
-        ee_orientation_error_max=_scalar(section, 'ee_orientation_error_max'),
-        tol_base_rate=_scalar(section, 'tol_base_rate'),
-        tol_ee_position=float(section.get('tol_ee_position', 0.0)),
-        tol_ee_orientation=_scalar(section, 'tol_ee_orientation'),
-        wheel_momentum_max=section.get('wheel_momentum_max', ()) or (),
-        wheel_torque_max=section.get('wheel_torque_max', ()) or (),
-    ).validated(n)
+    return ConstraintLimits.from_yaml(section, n, lim).validated(n)
 
 
 def base_control_of(task: dict) -> BaseControl:
@@ -192,11 +164,6 @@ def base_control_of(task: dict) -> BaseControl:
         kp=task.get('attitude_kp', 0.0), kd=task.get('attitude_kd', 0.0),
         torque_saturation=task.get('wheel_torque_saturation', ()) or (),
         momentum_saturation=task.get('wheel_momentum_saturation', ()) or ()).validated()
-
-
-def _scalar(section: dict, key: str) -> float:
-    """An angle or angular rate: ``key`` in rad (rad/s), ``key_deg`` / ``key_deg_s`` in deg."""
-    return float(_deg_or_rad(section, key, 1, 0.0)[0])
 
 
 def parse_trajectory(points: Any, field_name: str = 'task.ee_trajectory') -> EeTrajectory | None:

@@ -1,21 +1,25 @@
 """Constraints of the MLCC (Eqs. 17-19), their Eq. 21 tolerances, and the optional extra kinds.
 
-:class:`ConstraintLimits` holds the limit data; :meth:`ConstraintLimits.families` turns it into one
-object per constraint family, in the order a sample is checked (Section 3.3 (4): J* -> qdot -> q
--> Phi_b -> tau, then the optional base angular rate and end-effector tracking error).  Everything
-that reads constraints -- the block checker of a tracking run, margins, the Eq. 21 boundary test,
-the binding constraint, message and YAML conversion -- loops over these objects, so a new family
-is one class plus its limit fields.
+One vocabulary (issue #23): a *quantity* is a (k, m) series of the motion (joint rates, joint
+angles, base Euler angles, ...) with its units and how it is read from a run and from a block of
+samples (:class:`Quantity`, :data:`QUANTITY_REGISTRY`); a *constraint family* is one class that
+declares its name, kind code (``ffsm_msgs/BindingConstraint``), quantity, labels and its limit
+fields (:class:`LimitField`: units, YAML keys incl. ``_deg``, default, validation, Eq. 21
+tolerance).  Everything that reads constraints -- the block checker of a tracking run, margins,
+the Eq. 21 boundary test, the binding, YAML and message conversion, the kernel's codes -- loops
+over the registered families (:func:`registered_families`), in the order a sample is checked
+(Section 3.3 (4): J* -> qdot -> q -> Phi_b -> tau, then the optional kinds).  A new family is one
+class plus :func:`register_family` (and, when shipped, its ``KIND_*`` constant in the msg).
 
-A family constrains one *quantity* of the motion, a (k, m) series (joint rates, joint angles,
-base Euler angles, ...), either two-sided (``lo <= x <= hi``, :class:`RangeConstraint`) or on its
-magnitude (``|x| <= max``, :class:`MagnitudeConstraint`).  Quantities sampled after the step
+A family is either two-sided (``lo <= x <= hi``, :class:`RangeConstraint`) or on a magnitude
+(``|x| <= max``, :class:`MagnitudeConstraint`).  Quantities sampled after the step
 (``q_{j+1}``, ``Phi_b(t_{j+1})``) have ``after_step = True``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
 from enum import IntEnum
 import math
 from typing import Any, ClassVar
@@ -91,6 +95,147 @@ def _tolerance(tol: object, limit: float, name: str) -> float:
     return t if t > 0.0 else 0.01 * limit
 
 
+# --- quantities ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A (k, m) series of the motion that constraint families read.
+
+    ``of_run`` reads it from a :class:`~ffsm_analysis.tracking.TrackingResult` (k samples),
+    ``of_block`` from a :class:`~ffsm_analysis.tracking.SampleBlock` of the block checker (its
+    rows); a derived quantity (a norm of the base twist, ...) computes itself from the fields of
+    either.  ``kernel_code`` is its code in the compiled kernel's ``enum Quantity`` (None: the
+    kernel does not compute it, and runs that check it take the Python loop).
+    """
+
+    name: str
+    units: str
+    of_run: Callable[[Any], np.ndarray]
+    of_block: Callable[[Any], np.ndarray]
+    kernel_code: int | None = None
+
+
+QUANTITY_REGISTRY: dict[str, Quantity] = {}
+
+
+def register_quantity(quantity: Quantity) -> Quantity:
+    """Add ``quantity`` to :data:`QUANTITY_REGISTRY` (a name already taken by another: error)."""
+    old = QUANTITY_REGISTRY.get(quantity.name)
+    if old is not None and old != quantity:
+        raise ValueError(f'quantity {quantity.name!r} is already registered')
+    QUANTITY_REGISTRY[quantity.name] = quantity
+    return quantity
+
+
+def _or_zeros(x: np.ndarray | None, rows: int, m: int) -> np.ndarray:
+    return x if x is not None else np.zeros((rows, m))
+
+
+def _rate_norm(twist: np.ndarray | None, rows: int, part: slice) -> np.ndarray:
+    """(rows, 1) norm of ``twist[:, part]`` (zeros without a twist)."""
+    if twist is None:
+        return np.zeros((rows, 1))
+    return np.linalg.norm(twist[:, part], axis=1)[:, None]
+
+
+for _q in (
+        Quantity('qdot', 'rad/s', lambda r: r.qdot, lambda b: b.qdot, 0),
+        Quantity('q', 'rad', lambda r: r.q, lambda b: b.q, 1),
+        Quantity('euler', 'rad', lambda r: r.base_euler, lambda b: b.euler, 2),
+        Quantity('tau', 'N m', lambda r: r.tau, lambda b: b.tau, 3),
+        # |w_b| (Eq. 12): the local base twist's angular part has the inertial twist's norm.
+        Quantity('base_rate', 'rad/s',
+                 lambda r: _rate_norm(r.base_twist_local, r.times.size, slice(3, 6)),
+                 lambda b: _rate_norm(b.base_twist, b.rows, slice(3, 6)), 4),
+        Quantity('ee_error', 'm, rad', lambda r: r.ee_error, lambda b: b.ee_error),
+        Quantity('wheel_momentum', 'N m s',
+                 lambda r: _or_zeros(r.wheel_momentum, r.times.size, 3),
+                 lambda b: b.wheel_momentum),
+        Quantity('wheel_torque', 'N m', lambda r: _or_zeros(r.wheel_torque, r.times.size, 3),
+                 lambda b: b.wheel_torque)):
+    register_quantity(_q)
+
+
+def kernel_quantity_codes() -> dict[str, int]:
+    """Quantity name -> code of the compiled kernel's ``enum Quantity`` (the kernel's subset)."""
+    return {q.name: q.kernel_code for q in QUANTITY_REGISTRY.values()
+            if q.kernel_code is not None}
+
+
+# --- limit fields -------------------------------------------------------------------------------
+
+_SHAPES = ('joints', 'xyz', 'scalar', 'axes')
+_CHECKS = ('bound', 'rate', 'positive', 'off', 'tolerance', 'axes')
+
+
+@dataclass(frozen=True)
+class LimitField:
+    """One limit (or Eq. 21 tolerance) field of a family: its name in YAML, msgs and SI units.
+
+    ``shape``: ``'joints'`` (n values; one broadcasts), ``'xyz'`` (3, per Euler axis),
+    ``'scalar'`` or ``'axes'`` (3 per base axis, or none = off).  ``check``: ``'bound'``
+    (finite or an outward inf), ``'rate'`` (> 0, inf: unbounded), ``'positive'`` (finite > 0),
+    ``'off'`` (>= 0, 0 = off), ``'tolerance'`` (>= 0, 0 = 1 % of the field ``of``), ``'axes'``
+    (none, or 3 values > 0).  ``angle``: YAML also takes ``NAME_deg`` / ``NAME_deg_s`` in
+    degrees.  ``default``: the YAML default (degrees when ``angle``); None: the model's value.
+    """
+
+    name: str
+    shape: str
+    check: str
+    units: str
+    angle: bool = False
+    default: float | None = 0.0
+    of: str = ''
+
+    def __post_init__(self) -> None:
+        if self.shape not in _SHAPES or self.check not in _CHECKS:
+            raise ValueError(f'LimitField {self.name}: shape in {_SHAPES}, check in {_CHECKS}')
+
+    @property
+    def off(self) -> Any:
+        """The value of a field nobody set: 0 (scalar) or none (axes); others must be set."""
+        if self.shape == 'scalar':
+            return 0.0
+        if self.shape == 'axes':
+            return np.zeros(0)
+        raise LimitsError(f'limits.{self.name}: required')
+
+    def validate(self, value: Any, n: int, done: dict[str, Any]) -> Any:
+        """The checked value (``done``: the fields validated before, for a tolerance's limit)."""
+        if self.check == 'off':
+            return _off_or_positive(value, self.name)
+        if self.check == 'tolerance':
+            return _tolerance(value, done[self.of], self.name)
+        if self.check == 'axes':
+            return _axis_limits(value, self.name)
+        size = n if self.shape == 'joints' else 3
+        return _vec(value, size, self.name, positive=self.check != 'bound',
+                    unbounded=self.check != 'positive')
+
+    def from_yaml(self, section: dict, n: int, model: dict[str, Any]) -> Any:
+        """This field from a scenario's ``limits`` section (SI key, or ``_deg`` keys)."""
+        deg = (self.name + '_deg', self.name + '_deg_s') if self.angle else ()
+        if self.name in section:
+            v = section[self.name]
+        elif any(k in section for k in deg):
+            v = np.radians(np.asarray(section.get(deg[0], section.get(deg[1])), dtype=float))
+        elif self.default is None:
+            return model[self.name]
+        else:
+            v = math.radians(self.default) if self.angle else self.default
+        if self.shape == 'axes':
+            return v or ()
+        if self.shape == 'scalar':
+            return float(np.broadcast_to(np.asarray(v, dtype=float), (1,))[0])
+        size = n if self.shape == 'joints' else 3
+        return np.broadcast_to(np.asarray(v, dtype=float), (size,)).astype(float)
+
+
+# --- limits -------------------------------------------------------------------------------------
+
+
 @dataclass
 class ConstraintLimits:
     """Per-joint limits (rad, rad/s, N m), base attitude limit per Euler axis (rad), Eq. 21 tols.
@@ -103,6 +248,9 @@ class ConstraintLimits:
     angular velocity |w_b| (rad/s; spacecraft bound their attitude rate), ``ee_position_error_max``
     (m) and ``ee_orientation_error_max`` (rad) the end-effector deviation from the desired path
     (open-loop tracking drifts).  Their Eq. 21 tolerances default (0) to 1 % of the limit.
+
+    The named fields are those of the shipped families; ``extra`` holds the limit fields of
+    families registered beyond them (:func:`register_family`), by field name.
     """
 
     q_min: np.ndarray
@@ -125,61 +273,52 @@ class ConstraintLimits:
     # 1 % of each axis' limit.
     wheel_momentum_max: Any = ()      # |h_w,i| <= max_i (N m s), h_w in the base frame
     wheel_torque_max: Any = ()        # |dh_w,i/dt| <= max_i (N m), derivative in the base frame
+    extra: dict[str, Any] = field(default_factory=dict)   # fields of registered extra families
+
+    def get(self, name: str) -> Any:
+        """The value of limit field ``name`` (named or ``extra``; an unset extra field: off)."""
+        if name in _NAMED_FIELDS:
+            return getattr(self, name)
+        if name in self.extra:
+            return self.extra[name]
+        return limit_field(name).off
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> ConstraintLimits:
+        """Limits from field name -> value (the named fields and any registered extra field)."""
+        named = {k: v for k, v in values.items() if k in _NAMED_FIELDS}
+        extra = {k: v for k, v in values.items() if k not in _NAMED_FIELDS}
+        for k in extra:
+            limit_field(k)                               # unknown: LimitsError naming it
+        return cls(**named, extra=extra)
+
+    @classmethod
+    def from_yaml(cls, section: dict, n: int, model: dict[str, Any]) -> ConstraintLimits:
+        """Every registered family's fields from a YAML ``limits`` section (unvalidated).
+
+        ``model``: the values of fields without a YAML default (the model's joint limits).
+        """
+        return cls.from_values({f.name: f.from_yaml(section, n, model)
+                                for c in registered_families() for f in c.fields})
 
     def validated(self, n: int) -> ConstraintLimits:
-        """Return a copy with every array checked and broadcast to ``n`` joints."""
-        rate = _off_or_positive(self.base_rate_max, 'base_rate_max')
-        e_p = _off_or_positive(self.ee_position_error_max, 'ee_position_error_max')
-        e_r = _off_or_positive(self.ee_orientation_error_max, 'ee_orientation_error_max')
-        out = ConstraintLimits(
-            q_min=_vec(self.q_min, n, 'q_min', unbounded=True),
-            q_max=_vec(self.q_max, n, 'q_max', unbounded=True),
-            qdot_max=_vec(self.qdot_max, n, 'qdot_max', positive=True, unbounded=True),
-            tau_min=_vec(self.tau_min, n, 'tau_min', unbounded=True),
-            tau_max=_vec(self.tau_max, n, 'tau_max', unbounded=True),
-            base_attitude_max=_vec(self.base_attitude_max, 3, 'base_attitude_max', True),
-            tol_q=_vec(self.tol_q, n, 'tol_q', True),
-            tol_qdot=_vec(self.tol_qdot, n, 'tol_qdot', True),
-            tol_tau=_vec(self.tol_tau, n, 'tol_tau', True),
-            tol_base_attitude=_vec(self.tol_base_attitude, 3, 'tol_base_attitude', True),
-            base_rate_max=rate, ee_position_error_max=e_p, ee_orientation_error_max=e_r,
-            tol_base_rate=_tolerance(self.tol_base_rate, rate, 'tol_base_rate'),
-            tol_ee_position=_tolerance(self.tol_ee_position, e_p, 'tol_ee_position'),
-            tol_ee_orientation=_tolerance(self.tol_ee_orientation, e_r, 'tol_ee_orientation'),
-            wheel_momentum_max=_axis_limits(self.wheel_momentum_max, 'wheel_momentum_max'),
-            wheel_torque_max=_axis_limits(self.wheel_torque_max, 'wheel_torque_max'))
-        if np.any(np.isinf(out.q_min) & (out.q_min > 0)) or np.any(
-                np.isinf(out.q_max) & (out.q_max < 0)) or np.any(
-                np.isposinf(out.tau_min)) or np.any(np.isneginf(out.tau_max)):
-            raise LimitsError('limits: an infinite limit must point outwards (-inf lower, '
-                              '+inf upper)')
-        if np.any(out.q_min >= out.q_max):
-            raise LimitsError('limits.q_min: must be < limits.q_max for every joint')
-        if np.any(out.tau_min >= out.tau_max):
-            raise LimitsError('limits.tau_min: must be < limits.tau_max for every joint')
+        """Return a copy with every field checked and broadcast to ``n`` joints."""
+        values: dict[str, Any] = {}
+        for cls in registered_families():
+            for f in cls.fields:
+                values[f.name] = f.validate(self.get(f.name), n, values)
+        for k in self.extra:
+            if k not in values:
+                raise LimitsError(f'limits.{k}: not a limit of a registered constraint family')
+        out = ConstraintLimits.from_values(values)
+        for cls in registered_families():
+            cls.check_limits(out)
         return out
 
     def families(self) -> list[Constraint]:
         """The active constraint families in the paper's checking order (then the extras)."""
-        out: list[Constraint] = [
-            JointRate(self.qdot_max, self.tol_qdot),
-            JointAngle(self.q_min, self.q_max, self.tol_q),
-            BaseAttitude(self.base_attitude_max, self.tol_base_attitude),
-            JointTorque(self.tau_min, self.tau_max, self.tol_tau)]
-        if self.base_rate_max > 0.0:
-            out.append(BaseRate(np.array([self.base_rate_max]), np.array([self.tol_base_rate])))
-        if self.ee_position_error_max > 0.0 or self.ee_orientation_error_max > 0.0:
-            on = np.array([self.ee_position_error_max, self.ee_orientation_error_max]) > 0.0
-            lim = np.where(on, [self.ee_position_error_max, self.ee_orientation_error_max],
-                           math.inf)                         # an off half has no limit
-            tol = np.where(on, [self.tol_ee_position, self.tol_ee_orientation], 1.0)
-            out.append(EeTrackingError(lim, tol))
-        for cls, lim in ((WheelMomentum, self.wheel_momentum_max),
-                         (WheelTorque, self.wheel_torque_max)):
-            lim = np.asarray(lim, dtype=float)
-            if lim.size:
-                out.append(cls(lim, np.where(np.isfinite(lim), 0.01 * lim, 1.0)))
-        return out
+        out = (cls.from_limits(self) for cls in registered_families())
+        return [f for f in out if f is not None]
 
     @property
     def needs_ee_error(self) -> bool:
@@ -197,11 +336,35 @@ class ConstraintLimits:
                    tol_tau=np.full(n, 5.0), tol_base_attitude=np.full(3, d(0.02)))
 
 
+_NAMED_FIELDS = frozenset(f.name for f in fields(ConstraintLimits)) - {'extra'}
+
+
+# --- violations and the binding -----------------------------------------------------------------
+
+
+def as_kind(code: int) -> int:
+    """A kind code as a :class:`ConstraintKind` when it is one (else the registered int)."""
+    code = int(code)
+    try:
+        return ConstraintKind(code)
+    except ValueError:
+        return code
+
+
+def kind_name(kind: int) -> str:
+    """The family name of ``kind`` ('joint_rate', ...; 'none', 'singularity'; 'kind_N')."""
+    cls = family_class(kind)
+    if cls is not None:
+        return cls.name
+    k = as_kind(kind)
+    return k.name.lower() if isinstance(k, ConstraintKind) else f'kind_{int(kind)}'
+
+
 @dataclass
 class Violation:
     """The first violated constraint: kind, joint/axis index, time (s), value and limit (SI)."""
 
-    kind: ConstraintKind
+    kind: int                      # a ConstraintKind, or a registered family's kind code
     index: int
     time: float
     value: float
@@ -210,25 +373,76 @@ class Violation:
     def describe(self, joint_names: list[str]) -> str:
         """Human-readable one-liner."""
         name = index_name(self.kind, self.index, joint_names) or '-'
-        return (f'{self.kind.name.lower()} {name} at t = {self.time:.1f} s: value {self.value:.6g}'
-                f' vs limit {self.limit:.6g}')
+        return (f'{kind_name(self.kind)} {name} at t = {self.time:.1f} s: value '
+                f'{self.value:.6g} vs limit {self.limit:.6g}')
+
+
+@dataclass(frozen=True)
+class Binding:
+    """The constraint that limits lambda_max: kind, joint/axis index, time (s), value, limit (SI).
+
+    ``Binding.none()`` when nothing binds up to ``lambda_upper`` (the search was feasible at its
+    start): never a made-up constraint.  Also a run's worst constraint
+    (:meth:`~ffsm_analysis.tracking.TrackingResult.binding`) and one constraint's peak.
+    """
+
+    kind: int                      # a ConstraintKind, or a registered family's kind code
+    index: int
+    time: float
+    value: float
+    limit: float
+
+    @property
+    def kind_name(self) -> str:
+        """The family name ('joint_torque', ...; 'none', 'singularity')."""
+        return kind_name(self.kind)
+
+    @classmethod
+    def none(cls) -> Binding:
+        """No constraint binds (kind NONE, index -1, nan values)."""
+        return cls(ConstraintKind.NONE, -1, math.nan, math.nan, math.nan)
+
+    @classmethod
+    def of(cls, items: Any) -> Binding:
+        """From a Violation or Binding (anything with the five attributes) or a 5-tuple."""
+        if hasattr(items, 'kind'):
+            items = (items.kind, items.index, items.time, items.value, items.limit)
+        kind, index, t, value, limit = items
+        return cls(as_kind(kind), int(index), float(t), float(value), float(limit))
+
+
+# --- constraint families ------------------------------------------------------------------------
 
 
 class Constraint:
     """One constraint family: limit data, Eq. 21 tolerance and the checks over a series.
 
-    ``quantity`` names the (k, m) series it reads from a motion or a block of samples
-    (:meth:`ffsm_analysis.tracking.TrackingResult.series`); ``name`` is the family's name in
-    messages (``ConstraintMargins``) and YAML.
+    A family class declares (class attributes): ``kind`` (its ``BindingConstraint.KIND_*`` code),
+    ``name`` (in messages, YAML and margins), ``quantity`` (the name of the
+    :class:`Quantity` it reads; ``measured``: that quantity, registered with the family, for a
+    derived one), ``after_step``, ``labels`` (index names; None: the joint names) and ``fields``
+    (its :class:`LimitField` objects).  :meth:`from_limits` builds it from a
+    :class:`ConstraintLimits` (None: off), :meth:`check_limits` adds cross-field checks.
     """
 
-    kind: ClassVar[ConstraintKind]
+    kind: ClassVar[int]
     name: ClassVar[str]
     quantity: ClassVar[str]
+    measured: ClassVar[Quantity | None] = None
     after_step: ClassVar[bool] = False          # sampled at t_{j+1} (q, Phi_b) rather than t_j
     labels: ClassVar[tuple[str, ...] | None] = None   # index names (None: the joint names)
+    fields: ClassVar[tuple[LimitField, ...]] = ()
 
     tol: np.ndarray
+
+    @classmethod
+    def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
+        """This family with the limits' values, or None when it is off."""
+        raise NotImplementedError
+
+    @classmethod
+    def check_limits(cls, limits: ConstraintLimits) -> None:
+        """Checks across this family's validated fields (LimitsError naming the field)."""
 
     def excess(self, x: np.ndarray) -> np.ndarray:
         """(r, m) value beyond the limit (> 0: violated) of the samples ``x``."""
@@ -253,10 +467,25 @@ class Constraint:
 
 @dataclass
 class MagnitudeConstraint(Constraint):
-    """``|x_i| <= limit_i`` (Eqs. 17 and 19 form)."""
+    """``|x_i| <= limit_i`` (Eqs. 17 and 19 form).
+
+    The default :meth:`from_limits` reads ``fields[0]`` as the limit (off: 0 or none) and
+    ``fields[1]``, if any, as its Eq. 21 tolerance (else 1 % of each finite limit).
+    """
 
     limit: np.ndarray
     tol: np.ndarray
+
+    @classmethod
+    def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
+        limit = np.atleast_1d(np.asarray(limits.get(cls.fields[0].name), dtype=float))
+        if limit.size == 0 or (cls.fields[0].check == 'off' and not np.any(limit > 0.0)):
+            return None
+        if len(cls.fields) > 1:
+            tol = np.atleast_1d(np.asarray(limits.get(cls.fields[1].name), dtype=float))
+        else:
+            tol = np.where(np.isfinite(limit), 0.01 * limit, 1.0)
+        return cls(limit, tol)
 
     def excess(self, x: np.ndarray) -> np.ndarray:
         return np.abs(x) - self.limit
@@ -276,11 +505,25 @@ class MagnitudeConstraint(Constraint):
 
 @dataclass
 class RangeConstraint(Constraint):
-    """``lo_i <= x_i <= hi_i`` (Eqs. 18 and 19 form)."""
+    """``lo_i <= x_i <= hi_i`` (Eqs. 18 and 19 form); ``fields``: lower, upper, tolerance."""
 
     lo: np.ndarray
     hi: np.ndarray
     tol: np.ndarray
+
+    @classmethod
+    def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
+        return cls(*(limits.get(f.name) for f in cls.fields[:3]))
+
+    @classmethod
+    def check_limits(cls, limits: ConstraintLimits) -> None:
+        lo_f, hi_f = cls.fields[0].name, cls.fields[1].name
+        lo, hi = limits.get(lo_f), limits.get(hi_f)
+        if np.any(np.isposinf(lo)) or np.any(np.isneginf(hi)):
+            raise LimitsError('limits: an infinite limit must point outwards (-inf lower, '
+                              '+inf upper)')
+        if np.any(lo >= hi):
+            raise LimitsError(f'limits.{lo_f}: must be < limits.{hi_f} for every joint')
 
     def excess(self, x: np.ndarray) -> np.ndarray:
         return np.maximum(x - self.hi, self.lo - x)
@@ -306,6 +549,8 @@ class JointRate(MagnitudeConstraint):
     kind = ConstraintKind.JOINT_RATE
     name = 'joint_rate'
     quantity = 'qdot'
+    fields = (LimitField('qdot_max', 'joints', 'rate', 'rad/s', angle=True, default=None),
+              LimitField('tol_qdot', 'joints', 'positive', 'rad/s', angle=True, default=0.1))
 
 
 class JointAngle(RangeConstraint):
@@ -315,6 +560,9 @@ class JointAngle(RangeConstraint):
     name = 'joint_angle'
     quantity = 'q'
     after_step = True
+    fields = (LimitField('q_min', 'joints', 'bound', 'rad', angle=True, default=None),
+              LimitField('q_max', 'joints', 'bound', 'rad', angle=True, default=None),
+              LimitField('tol_q', 'joints', 'positive', 'rad', angle=True, default=5.0))
 
 
 class BaseAttitude(MagnitudeConstraint):
@@ -325,6 +573,9 @@ class BaseAttitude(MagnitudeConstraint):
     quantity = 'euler'
     after_step = True
     labels = AXIS_NAMES
+    fields = (LimitField('base_attitude_max', 'xyz', 'positive', 'rad', angle=True, default=5.0),
+              LimitField('tol_base_attitude', 'xyz', 'positive', 'rad', angle=True,
+                         default=0.02))
 
 
 class JointTorque(RangeConstraint):
@@ -333,6 +584,9 @@ class JointTorque(RangeConstraint):
     kind = ConstraintKind.JOINT_TORQUE
     name = 'joint_torque'
     quantity = 'tau'
+    fields = (LimitField('tau_min', 'joints', 'bound', 'N m', default=None),
+              LimitField('tau_max', 'joints', 'bound', 'N m', default=None),
+              LimitField('tol_tau', 'joints', 'positive', 'N m', default=5.0))
 
 
 class BaseRate(MagnitudeConstraint):
@@ -342,6 +596,9 @@ class BaseRate(MagnitudeConstraint):
     name = 'base_rate'
     quantity = 'base_rate'
     labels = ('|w_b|',)
+    fields = (LimitField('base_rate_max', 'scalar', 'off', 'rad/s', angle=True),
+              LimitField('tol_base_rate', 'scalar', 'tolerance', 'rad/s', angle=True,
+                         of='base_rate_max'))
 
 
 class EeTrackingError(MagnitudeConstraint):
@@ -351,6 +608,21 @@ class EeTrackingError(MagnitudeConstraint):
     name = 'ee_tracking_error'
     quantity = 'ee_error'
     labels = EE_ERROR_NAMES
+    fields = (LimitField('ee_position_error_max', 'scalar', 'off', 'm'),
+              LimitField('ee_orientation_error_max', 'scalar', 'off', 'rad', angle=True),
+              LimitField('tol_ee_position', 'scalar', 'tolerance', 'm',
+                         of='ee_position_error_max'),
+              LimitField('tol_ee_orientation', 'scalar', 'tolerance', 'rad', angle=True,
+                         of='ee_orientation_error_max'))
+
+    @classmethod
+    def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
+        lims = np.array([limits.ee_position_error_max, limits.ee_orientation_error_max])
+        if not np.any(lims > 0.0):
+            return None
+        on = lims > 0.0
+        tol = np.where(on, [limits.tol_ee_position, limits.tol_ee_orientation], 1.0)
+        return cls(np.where(on, lims, math.inf), tol)          # an off half has no limit
 
 
 class WheelMomentum(MagnitudeConstraint):
@@ -360,6 +632,7 @@ class WheelMomentum(MagnitudeConstraint):
     name = 'wheel_momentum'
     quantity = 'wheel_momentum'
     labels = WHEEL_AXIS_NAMES
+    fields = (LimitField('wheel_momentum_max', 'axes', 'axes', 'N m s'),)
 
 
 class WheelTorque(MagnitudeConstraint):
@@ -369,23 +642,85 @@ class WheelTorque(MagnitudeConstraint):
     name = 'wheel_torque'
     quantity = 'wheel_torque'
     labels = WHEEL_AXIS_NAMES
+    fields = (LimitField('wheel_torque_max', 'axes', 'axes', 'N m'),)
 
 
+# --- the family registry ------------------------------------------------------------------------
+
+# The shipped families, in checking order; each has a ``KIND_*`` constant in BindingConstraint.msg
+# and named fields in ConstraintLimits (.py and .msg) and ConstraintMargins.msg.
 FAMILY_CLASSES: tuple[type[Constraint], ...] = (JointRate, JointAngle, BaseAttitude, JointTorque,
                                                 BaseRate, EeTrackingError, WheelMomentum,
                                                 WheelTorque)
-_BY_KIND = {c.kind: c for c in FAMILY_CLASSES}
+_REGISTRY: dict[str, type[Constraint]] = {c.name: c for c in FAMILY_CLASSES}
+_RESERVED_KINDS = {int(ConstraintKind.NONE), int(ConstraintKind.SINGULARITY)}
 
 
-def index_name(kind: ConstraintKind | int, index: int, joint_names: list[str]) -> str:
+def registered_families() -> tuple[type[Constraint], ...]:
+    """Every registered family class in checking order (the shipped ones first)."""
+    return tuple(_REGISTRY.values())
+
+
+def register_family(cls: type[Constraint]) -> type[Constraint]:
+    """Add family ``cls`` (checked after those registered before it); usable as a decorator.
+
+    Its name, kind code (0..255, the msg's uint8; not NONE or SINGULARITY) and limit field
+    names must be new; its quantity must be registered or given as ``cls.measured``.
+    """
+    if cls.name in _REGISTRY or not cls.name.isidentifier():
+        raise ValueError(f'constraint family {cls.name!r}: taken or not an identifier')
+    if not 0 <= int(cls.kind) <= 255 or int(cls.kind) in _RESERVED_KINDS or any(
+            int(c.kind) == int(cls.kind) for c in _REGISTRY.values()):
+        raise ValueError(f'constraint family {cls.name!r}: kind {int(cls.kind)} taken or '
+                         'outside 0..255')
+    taken = {f.name for c in _REGISTRY.values() for f in c.fields}
+    new = [f.name for f in cls.fields]
+    if not new or len(set(new)) != len(new) or taken & set(new):
+        raise ValueError(f'constraint family {cls.name!r}: limit fields {new} missing or taken')
+    if cls.measured is not None:
+        if cls.measured.name != cls.quantity:
+            raise ValueError(f'constraint family {cls.name!r}: measured is not {cls.quantity}')
+        register_quantity(cls.measured)
+    if cls.quantity not in QUANTITY_REGISTRY:
+        raise ValueError(f'constraint family {cls.name!r}: unknown quantity {cls.quantity!r}')
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def unregister_family(name: str) -> None:
+    """Remove a family registered by :func:`register_family` (the shipped ones stay)."""
+    cls = _REGISTRY.get(name)
+    if cls is None or cls in FAMILY_CLASSES:
+        raise ValueError(f'constraint family {name!r}: not a registered extra family')
+    del _REGISTRY[name]
+    if cls.measured is not None and not any(c.quantity == cls.quantity
+                                            for c in _REGISTRY.values()):
+        QUANTITY_REGISTRY.pop(cls.quantity, None)
+
+
+def family_class(kind: int) -> type[Constraint] | None:
+    """The registered family class of kind code ``kind`` (None: NONE, SINGULARITY, unknown)."""
+    return next((c for c in _REGISTRY.values() if int(c.kind) == int(kind)), None)
+
+
+def limit_field(name: str) -> LimitField:
+    """The registered limit field called ``name`` (LimitsError naming it when none is)."""
+    for c in _REGISTRY.values():
+        for f in c.fields:
+            if f.name == name:
+                return f
+    raise LimitsError(f'limits.{name}: not a limit of a registered constraint family')
+
+
+def index_name(kind: int, index: int, joint_names: list[str]) -> str:
     """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, ...; '' if none."""
-    cls = _BY_KIND.get(ConstraintKind(int(kind)))
+    cls = family_class(kind)
     if cls is None or index < 0:
         return ''
     labels: Any = cls.labels if cls.labels is not None else joint_names
     return str(labels[index]) if index < len(labels) else ''
 
 
-def family_of(families: list[Constraint], kind: ConstraintKind) -> Constraint | None:
+def family_of(families: list[Constraint], kind: int) -> Constraint | None:
     """The family of ``kind`` among ``families`` (None when it is not active)."""
-    return next((f for f in families if f.kind == kind), None)
+    return next((f for f in families if int(f.kind) == int(kind)), None)

@@ -25,7 +25,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pinocchio as pin
 
-from .constraints import ConstraintKind, ConstraintLimits
+from .constraints import ConstraintKind, ConstraintLimits, kind_name
 from .intervals import (
     Interval,
     feasible_intervals,
@@ -253,7 +253,7 @@ def run_point(tracker: TrajectoryTracker, payload: Any, lam: float,
                      joint_angle_margin=res.family_margins()['joint_angle'])
     v = res.violation
     return CurvePoint(lam=float(lam), status=status, feasible=bool(res.feasible),
-                      violation='' if v is None else v.kind.name.lower(),
+                      violation='' if v is None else kind_name(v.kind),
                       violation_time=math.nan if v is None else float(v.time), raw=raw)
 
 

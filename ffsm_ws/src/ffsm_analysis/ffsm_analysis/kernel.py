@@ -27,7 +27,7 @@ import weakref
 
 import numpy as np
 
-from .constraints import ConstraintKind, MagnitudeConstraint, Violation
+from .constraints import ConstraintKind, MagnitudeConstraint, Violation, kernel_quantity_codes
 
 _LOG = logging.getLogger('ffsm_analysis.kernel')
 MODES = ('auto', 'python', 'compiled')
@@ -78,8 +78,9 @@ def status() -> str:
             f'Eigen {_EXT.EIGEN_VERSION}) for open-loop pose tracking, Python loop otherwise')
 
 
-# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes).
-QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
+# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes), from the
+# registry (Quantity.kernel_code); test_vocabulary checks them against the C++ enum.
+QUANTITIES = kernel_quantity_codes()
 
 
 def fallback_reason(tracker: Any) -> str | None:

@@ -27,7 +27,7 @@ import math
 import time
 from typing import Any, NamedTuple
 
-from .constraints import ConstraintKind, index_name
+from .constraints import Binding, ConstraintKind, index_name
 
 
 @dataclass
@@ -132,33 +132,6 @@ def repeated_line_search(
     return done(True, best, st.max_refinements, False)
 
 
-class Binding(NamedTuple):
-    """The constraint that limits lambda_max: kind, joint/axis index, time (s), value, limit (SI).
-
-    ``Binding.none()`` when nothing binds up to ``lambda_upper`` (the search was feasible at its
-    start): never a made-up constraint.
-    """
-
-    kind: ConstraintKind
-    index: int
-    time: float
-    value: float
-    limit: float
-
-    @classmethod
-    def none(cls) -> Binding:
-        """No constraint binds (kind NONE, index -1, nan values)."""
-        return cls(ConstraintKind.NONE, -1, math.nan, math.nan, math.nan)
-
-    @classmethod
-    def of(cls, items: tuple) -> Binding:
-        """From a ``(kind, index, time, value, limit)`` tuple or a Violation-like object."""
-        if hasattr(items, 'kind'):
-            items = (items.kind, items.index, items.time, items.value, items.limit)
-        kind, index, t, value, limit = items
-        return cls(ConstraintKind(int(kind)), int(index), float(t), float(value), float(limit))
-
-
 class RunOutcome(NamedTuple):
     """What the search keeps of a tracking run it no longer needs in full."""
 
@@ -174,7 +147,7 @@ class MlccResult:
     lambda_max: float
     payload_mass: float                  # kg, m_MLCC = lambda_max m_load
     payload_inertia: Any                 # 3x3 kg m^2, I_MLCC = diag(c(lambda_max)) I_load
-    binding: Binding                     # (ConstraintKind, index, time, value, limit)
+    binding: Binding                     # kind, index, time, value, limit
     tau_max: float                       # N m
     phi_b_max: float                     # rad
     motion: Any                          # TrackingResult at lambda_max (or at 0 if incompetent)
@@ -200,7 +173,7 @@ class MlccResult:
         if b.kind == ConstraintKind.NONE:
             return f'{head}: no constraint binds up to lambda_upper {self.lambda_upper:g}'
         name = index_name(b.kind, b.index, list(joint_names or []))
-        text = f'{head}, bound by {b.kind.name.lower()}' + (f' {name}' if name else '')
+        text = f'{head}, bound by {b.kind_name}' + (f' {name}' if name else '')
         if math.isfinite(b.time):
             text += f' at t = {b.time:.1f} s'
         others = sorted((c for c in self.family_limits or () if c.binds and c.kind != b.kind),
@@ -261,9 +234,9 @@ def evaluate_mlcc(tracker: Any, payload: Any,
         binding = Binding.none()          # feasible at lambda_upper: nothing binds up to it
     elif above[-1].detail.violation is not None:
         v = min(above, key=lambda e: e.lam).detail.violation
-        binding = Binding.of(motion.peak(v.kind, v.index))
+        binding = motion.peak(v.kind, v.index)
     else:
-        binding = Binding.of(motion.binding())
+        binding = motion.binding()
     return MlccResult(
         competent=sr.competent, lambda_max=lam, payload_mass=payload.mass_of(lam),
         payload_inertia=payload.inertia_matrix_of(lam), binding=binding,

@@ -151,9 +151,9 @@ def _cmd_curves(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
         c = curves_of_tracker(tracker, sc.payload, lam)
         curves[name] = c
         summary[name] = {'lambda_max': m.lambda_max, 'competent': m.competent,
-                         'binding': m.binding[0].name.lower(), 'intervals': c.intervals,
+                         'binding': m.binding.kind_name, 'intervals': c.intervals,
                          'singular_points': c.status.count('singular')}
-        print(f'{name}: lambda_max {m.lambda_max:.4f} ({m.binding[0].name.lower()}), '
+        print(f'{name}: lambda_max {m.lambda_max:.4f} ({m.binding.kind_name}), '
               f'feasible {format_intervals(c.intervals)}, '
               f'{c.status.count("singular")} singular of {lam.size} points')
     files = plot_constraint_curves(curves, out, 'curves')

@@ -95,12 +95,11 @@ def evaluate_configuration(problem: Problem | Any, index: int, q_r: np.ndarray,
         return ConfigurationRecord(index=int(index), q_r=q_r, ik_ok=False, ik_message=ik.message)
     payload, _, search = problem.resolved()
     m = evaluate_mlcc(tracker, payload, search)
-    kind = m.binding[0]
     return ConfigurationRecord(
         index=int(index), q_r=q_r, ik_ok=True, ik_message=ik.message, q_ini=ik.q.copy(),
         competent=bool(m.competent), lambda_max=float(m.lambda_max),
-        binding=getattr(kind, 'name', str(kind)).lower(), binding_index=int(m.binding[1]),
-        binding_time=float(m.binding[2]), mlcc_tau_max=float(m.tau_max),
+        binding=m.binding.kind_name, binding_index=int(m.binding.index),
+        binding_time=float(m.binding.time), mlcc_tau_max=float(m.tau_max),
         mlcc_phi_b_max=float(m.phi_b_max), mlcc_evaluations=int(m.evaluations),
         curves=curves_of_tracker(tracker, payload, lambdas, rate_factor, torque_factor))
 

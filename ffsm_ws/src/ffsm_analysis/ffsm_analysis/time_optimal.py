@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .constraints import ConstraintKind, Violation
+from .constraints import ConstraintKind, Violation, kind_name
 from .tracking import TrackingMode, TrackingResult, TrackingTask, TrajectoryTracker
 from .trajectory import MAX_SAMPLES, EeTrajectory, TaskError
 
@@ -316,7 +316,7 @@ def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: A
 
     first = _first_of(run, PATH_INVARIANT)
     if first is not None:
-        return fail(first, f'{first.kind.name.lower()} is violated along the path at this '
+        return fail(first, f'{kind_name(first.kind)} is violated along the path at this '
                            'payload: it does not depend on the timing, no timing helps')
     if not (run.complete and np.all(np.isfinite(run.q))):
         return fail(run.violation, 'the path could not be tracked at this payload')

@@ -43,6 +43,8 @@ from .attitude_control import (
 )
 from .constraints import (
     AXIS_NAMES,
+    QUANTITY_REGISTRY,
+    Binding,
     Constraint,
     ConstraintKind,
     ConstraintLimits,
@@ -52,14 +54,13 @@ from .constraints import (
 from .free_floating import LWA, FreeFloatingManipulator
 from .payload import Payload
 from .redundancy import redundancy_resolution
-from .tracking_modes import ModeRows, PoseTracking, PositionAndBaseAttitude, TrackingMode
+from .tracking_modes import ModeRows, TrackingMode, as_mode, mode_rows
 from .trajectory import (
     CartesianPath,
     EeTrajectory,
     SmoothStepProfile,
     TaskError,
     TrapezoidalProfile,
-    attitude_profile,
 )
 
 __all__ = ['AXIS_NAMES', 'RunCanceled', 'TrackingMode', 'TrackingResult', 'TrackingTask',
@@ -156,28 +157,11 @@ class TrackingResult:
     @property
     def base_rate(self) -> np.ndarray:
         """(k,) magnitude of the base angular velocity |w_b| (rad/s)."""
-        if self.base_twist_local is None:
-            return np.zeros(self.times.size)
-        return np.linalg.norm(self.base_twist_local[:, 3:], axis=1)
+        return self.series('base_rate')[:, 0]
 
     def series(self, quantity: str) -> np.ndarray:
         """The (k, m) series a constraint family reads (``Constraint.quantity``)."""
-        if quantity == 'qdot':
-            return self.qdot
-        if quantity == 'q':
-            return self.q
-        if quantity == 'euler':
-            return self.base_euler
-        if quantity == 'tau':
-            return self.tau
-        if quantity == 'base_rate':
-            return self.base_rate[:, None]
-        if quantity == 'ee_error':
-            return self.ee_error
-        if quantity in ('wheel_momentum', 'wheel_torque'):
-            x = getattr(self, quantity)
-            return x if x is not None else np.zeros((self.times.size, 3))
-        raise KeyError(quantity)
+        return QUANTITY_REGISTRY[quantity].of_run(self)
 
     def families(self) -> list[Constraint]:
         """The active constraint families of this run's limits."""
@@ -235,21 +219,20 @@ class TrackingResult:
         t = f.near_boundary(self.series(f.quantity))
         return bool(t[index] if index >= 0 else np.any(t))
 
-    def peak(self, kind: ConstraintKind, index: int) -> tuple:
-        """``(kind, index, time, value, limit)`` of one constraint's worst sample in this run."""
+    def peak(self, kind: int, index: int) -> Binding:
+        """One constraint's worst sample in this run (nan time/value/limit: family off)."""
         f = family_of(self.families(), kind)
         if f is None:
-            return kind, index, math.nan, math.nan, math.nan
-        return (kind, index) + f.peak(self.series(f.quantity), self.times, index)
+            return Binding.of((kind, index, math.nan, math.nan, math.nan))
+        return Binding.of((f.kind, index, *f.peak(self.series(f.quantity), self.times, index)))
 
-    def binding(self) -> tuple[ConstraintKind, int, float, float, float]:
+    def binding(self) -> Binding:
         """Constraint closest to its boundary, scored by margin / tolerance.
 
-        Returns ``(kind, index, time, value, limit)``; for a violated run, the violation.
+        For a violated run, the violation.
         """
         if self.violation is not None:
-            v = self.violation
-            return v.kind, v.index, v.time, v.value, v.limit
+            return Binding.of(self.violation)
         scored = [(f.margin(self.series(f.quantity)) / f.tol, f) for f in self.families()]
         ratios, fam = min(scored, key=lambda item: item[0].min())
         return self.peak(fam.kind, int(np.argmin(ratios)))
@@ -268,10 +251,7 @@ class TrajectoryTracker:
             raise TaskError(f'task.q_ini: expected {n} finite joint angles, got {q_ini.shape}')
         if not np.isfinite(task.feedback_gain) or task.feedback_gain < 0.0:
             raise TaskError('task.feedback_gain: must be finite and >= 0')
-        try:
-            mode = TrackingMode(int(task.mode))
-        except ValueError as exc:
-            raise TaskError(f'task.tracking_mode: unknown mode {task.mode}') from exc
+        mode = as_mode(task.mode)
         self.mode = mode
         if task.tracked not in ('position', 'orientation'):
             raise TaskError(f"task.tracked_quantity: 'position' or 'orientation', got "
@@ -301,20 +281,11 @@ class TrajectoryTracker:
         else:
             self.path = CartesianPath.straight_line(self.start, task.ee_pose_des,
                                                     task.profile(), task.dt)
-        r0 = task.base_pose_ini.rotation
-        if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
-            if task.base_attitude_final is None:
-                raise TaskError('task.base_attitude_final: required in tracking mode 3')
-            base_rot, base_w = attitude_profile(
-                r0, np.asarray(task.base_attitude_final), task.profile(), self.path.times)
-        else:
-            k = self.path.samples
-            base_rot, base_w = np.broadcast_to(r0, (k, 3, 3)), np.zeros((k, 3))
-        self.base_rot, self.base_w = base_rot, base_w
-        self.rows: ModeRows = (
-            PoseTracking(system, self.path, task.feedback_gain) if mode == TrackingMode.POSE
-            else PositionAndBaseAttitude(system, self.path, task.feedback_gain, task.tracked,
-                                         base_rot, base_w))
+        self.rows: ModeRows = mode_rows(mode, system, self.path, task)
+        k = self.path.samples          # the base attitude the mode prescribes (held: the initial)
+        self.base_rot = getattr(self.rows, 'base_rot',
+                                np.broadcast_to(task.base_pose_ini.rotation, (k, 3, 3)))
+        self.base_w = getattr(self.rows, 'base_w', np.zeros((k, 3)))
         frame = system.model.frames[system.ee_id]
         self._ee_rot = frame.placement.rotation.copy()
         self._ee_pos = frame.placement.translation.copy()
@@ -547,6 +518,32 @@ def rotation_angle(r_des: np.ndarray, r: np.ndarray) -> np.ndarray:
                       0.5 * (np.trace(d, axis1=1, axis2=2) - 1.0))
 
 
+@dataclass
+class SampleBlock:
+    """The samples [i0, i1) of the block checker: what a :class:`Quantity` reads (``of_block``).
+
+    ``q``, ``euler``: at t_{j+1}; ``base_twist``: the local base twist [v; w] (Pinocchio);
+    ``ee_error``: filled only when the end-effector error constraint is on.
+    """
+
+    rows: int
+    qdot: np.ndarray
+    q: np.ndarray
+    euler: np.ndarray
+    tau: np.ndarray
+    wheel_momentum: np.ndarray
+    wheel_torque: np.ndarray
+    base_twist: np.ndarray
+    ee_error: np.ndarray | None = None
+    _cache: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def series(self, quantity: str) -> np.ndarray:
+        """The (rows, m) series ``quantity`` of the block (computed once)."""
+        if quantity not in self._cache:
+            self._cache[quantity] = QUANTITY_REGISTRY[quantity].of_block(self)
+        return self._cache[quantity]
+
+
 class _BlockChecker:
     """Vectorized constraint checks of a block of samples in the paper's order."""
 
@@ -623,19 +620,17 @@ class _BlockChecker:
         has_next = np.arange(i0, i1) + 1 < k_tot
         eul = self._relative_euler(nxt[:, 3:7])
         self.euler[i0 + 1:min(i1 + 1, k_tot)] = eul[has_next]
-        block = {'qdot': qd[i0:i1], 'q': nxt[:, 7:], 'euler': eul, 'tau': tau,
-                 'wheel_momentum': hw, 'wheel_torque': hdot}
+        block = SampleBlock(i1 - i0, qdot=qd[i0:i1], q=nxt[:, 7:], euler=eul, tau=tau,
+                            wheel_momentum=hw, wheel_torque=hdot, base_twist=v[i0:i1, :6])
         if self.ee_error is not None:
             pos, rot = self.ee_pose
             err = self.ee_error[i0:i1]
             err[:, 0] = np.linalg.norm(self.path.position[i0:i1] - pos[i0:i1], axis=1)
             err[:, 1] = rotation_angle(self.path.rotation[i0:i1], rot[i0:i1])
-            block['ee_error'] = err
+            block.ee_error = err
         bad = []
         for f in self.families:
-            if f.quantity == 'base_rate' and 'base_rate' not in block:
-                block['base_rate'] = np.linalg.norm(v[i0:i1, 3:6], axis=1)[:, None]
-            ex = f.excess(block[f.quantity])
+            ex = f.excess(block.series(f.quantity))
             bad.append(np.where(has_next[:, None], ex, -1.0) if f.after_step else ex)
         any_bad = np.stack([np.any(b > 0.0, axis=1) for b in bad])     # (families, block)
         rows = np.nonzero(np.any(any_bad, axis=0))[0]
@@ -646,7 +641,7 @@ class _BlockChecker:
         fam = self.families[order]
         j = int(np.argmax(bad[order][r]))
         t = float(self.times[i0 + r]) + (dt if fam.after_step else 0.0)
-        found = fam.violation(block[fam.quantity][r], j, t)
+        found = fam.violation(block.series(fam.quantity)[r], j, t)
         self.sample = i0 + r
         if all_samples:
             self.first = self.first or found

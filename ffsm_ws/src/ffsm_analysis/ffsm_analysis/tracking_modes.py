@@ -9,14 +9,21 @@ Each mode gives, at sample i, the matrix ``A`` and right-hand side ``b`` of ``A 
 
 A non-zero initial momentum adds a drift twist to the base (Eqs. 1-2); :meth:`drift_rows` is
 the part of ``b`` it produces.
+
+Modes register by number (as the redundancy schemes by name, ``redundancy.py``):
+:func:`register_mode` maps a ``TaskDefinition.MODE_*`` number to a :class:`ModeRows` class whose
+:meth:`ModeRows.for_task` builds it from a task; :func:`mode_rows` is the one lookup.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
+from .trajectory import TaskError, attitude_profile
 
 
 class TrackingMode(IntEnum):
@@ -35,6 +42,11 @@ class ModeRows:
     """Rows of Eq. 10 for one mode (see the module docstring)."""
 
     closed_loop: bool = True
+
+    @classmethod
+    def for_task(cls, mode: int, system: Any, path: Any, task: Any) -> ModeRows:
+        """The rows of tracking mode ``mode`` for ``task`` (a TrackingTask) along ``path``."""
+        raise NotImplementedError
 
     def __init__(self, system: object, path: object, gain: float) -> None:
         self.system = system
@@ -69,6 +81,10 @@ class PoseTracking(ModeRows):
         super().__init__(system, path, gain)
         self.closed_loop = gain > 0.0
 
+    @classmethod
+    def for_task(cls, mode: int, system: Any, path: Any, task: Any) -> ModeRows:
+        return cls(system, path, task.feedback_gain)
+
     def rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
              j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not self.closed_loop:
@@ -92,6 +108,20 @@ class PositionAndBaseAttitude(ModeRows):
         self.base_rot = base_rot
         self.base_w = base_w
 
+    @classmethod
+    def for_task(cls, mode: int, system: Any, path: Any, task: Any) -> ModeRows:
+        """Mode 2: the initial base attitude held; mode 3: its profile to the final one."""
+        r0 = task.base_pose_ini.rotation
+        if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
+            if task.base_attitude_final is None:
+                raise TaskError('task.base_attitude_final: required in tracking mode 3')
+            base_rot, base_w = attitude_profile(
+                r0, np.asarray(task.base_attitude_final), task.profile(), path.times)
+        else:
+            k = path.samples
+            base_rot, base_w = np.broadcast_to(r0, (k, 3, 3)), np.zeros((k, 3))
+        return cls(system, path, task.feedback_gain, task.tracked, base_rot, base_w)
+
     def rows(self, i: int, q: np.ndarray, j_star: np.ndarray,
              j_bm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         e_p, r_e = self._ee_errors(i)
@@ -106,3 +136,35 @@ class PositionAndBaseAttitude(ModeRows):
     def drift_rows(self, q: np.ndarray, ee_drift: np.ndarray,
                    v_drift: np.ndarray) -> np.ndarray:
         return np.r_[ee_drift[self.rows_slice], _base_rotation(q) @ v_drift[3:]]
+
+
+MODES: dict[int, type[ModeRows]] = {}
+
+
+def register_mode(number: int, cls: type[ModeRows]) -> type[ModeRows]:
+    """Map tracking mode ``number`` (a ``TaskDefinition.MODE_*``, 1..255) to ``cls``."""
+    if not 1 <= int(number) <= 255 or int(number) in MODES:
+        raise ValueError(f'tracking mode {number}: taken or outside 1..255')
+    MODES[int(number)] = cls
+    return cls
+
+
+for _number, _cls in ((TrackingMode.POSE, PoseTracking),
+                      (TrackingMode.POSITION_FIXED_BASE_ATTITUDE, PositionAndBaseAttitude),
+                      (TrackingMode.POSITION_BASE_ATTITUDE_PROFILE, PositionAndBaseAttitude)):
+    register_mode(_number, _cls)
+
+
+def as_mode(number: int) -> int:
+    """A registered mode number as a :class:`TrackingMode` when it is one (TaskError if none)."""
+    if int(number) not in MODES:
+        raise TaskError(f'task.tracking_mode: unknown mode {number} (one of {sorted(MODES)})')
+    try:
+        return TrackingMode(int(number))
+    except ValueError:
+        return int(number)
+
+
+def mode_rows(mode: int, system: Any, path: Any, task: Any) -> ModeRows:
+    """The rows of registered tracking mode ``mode`` for ``task`` (TaskError: unknown mode)."""
+    return MODES[int(as_mode(mode))].for_task(int(mode), system, path, task)

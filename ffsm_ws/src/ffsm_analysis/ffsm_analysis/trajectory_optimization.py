@@ -438,7 +438,7 @@ def gain_table(rows: Sequence[tuple[str, TrajectoryOptimizationResult]]) -> str:
              '|---|---|---|---|---|---|---|---|']
     for name, r in rows:
         def cell(m: MlccResult) -> str:
-            return f'{m.lambda_max:.4f} ({m.binding.kind.name.lower()})'
+            return f'{m.lambda_max:.4f} ({m.binding.kind_name})'
         lines.append(f'| {name} | {cell(r.straight)} | {cell(r.straight_same_duration)} | '
                      f'{cell(r.mlcc)} | {r.duration:.1f} s | {r.gain:.2f}x | {r.evaluations} | '
                      f'{r.wall_time:.0f} s |')

@@ -176,7 +176,7 @@ def summary(res: Any) -> dict[str, Any]:
     return _jsonable({
         'samples': k,
         'violation': None if v is None else [int(v.kind), v.index, v.time, v.value, v.limit],
-        'binding': [int(b[0]), int(b[1]), b[2], b[3], b[4]],
+        'binding': [int(b.kind), int(b.index), b.time, b.value, b.limit],
         'margins': res.margins(), 'scales': scales, 'near': res.near_boundary(),
         'q_at': {str(i): res.q[i] for i in picks},
     })
@@ -205,8 +205,9 @@ def compare_summary(res: Any, ref: dict[str, Any], what: str) -> None:
         close([v.time, v.value, v.limit], _num(ref['violation'][2:]), what,
               max(1.0, abs(v.limit)))
     b = p.binding()
-    assert [int(b[0]), int(b[1])] == ref['binding'][:2], (what, b)
-    close(b[2:], _num(ref['binding'][2:]), f'{what} binding', max(1.0, abs(b[4])))
+    assert [int(b.kind), int(b.index)] == ref['binding'][:2], (what, b)
+    close([b.time, b.value, b.limit], _num(ref['binding'][2:]), f'{what} binding',
+          max(1.0, abs(b.limit)))
     margins = p.margins()
     assert set(margins) == set(ref['margins']), what
     for name, m in margins.items():
@@ -226,8 +227,8 @@ def compare_5f8875d(res: Any, ref: dict[str, Any], what: str) -> None:
         assert [int(v.kind), v.index] == ref['violation'][:2], what
         close([v.time, v.value, v.limit], ref['violation'][2:], what, max(1.0, abs(v.limit)))
     b = res.binding()
-    assert [int(b[0]), b[1]] == [int(x) for x in ref['binding'][:2]], what
-    close(b[2:], ref['binding'][2:], what, max(1.0, abs(b[4])))
+    assert [int(b.kind), b.index] == [int(x) for x in ref['binding'][:2]], what
+    close([b.time, b.value, b.limit], ref['binding'][2:], what, max(1.0, abs(b.limit)))
     assert set(res.margins()) == set(ref['margins']), what
     fams = {f.name: f for f in res.families()}
     for k, m in res.margins().items():
@@ -334,7 +335,7 @@ def check_golden_key(sc: Any, key: str, ref: dict[str, Any], cond: dict[str, Any
     tr, r, motion = golden_run(sc, key)
     if r is not None:
         assert r.lambda_max == ref['lam'] and r.evaluations == ref['ev'], key
-        assert [int(r.binding[0]), r.binding[1]] == [int(x) for x in ref['binding'][:2]], key
+        assert [int(r.binding.kind), r.binding.index] == [int(x) for x in ref['binding'][:2]], key
     whole = cond['trusted_samples'] == cond['samples_total']
     assert motion.times.size == cond['samples_total'], key
     if whole:
@@ -344,7 +345,8 @@ def check_golden_key(sc: Any, key: str, ref: dict[str, Any], cond: dict[str, Any
         check_invariants(tr, motion, sc.payload, cond['lambda'], key,
                          start=cond['trusted_samples'])
     if r is not None and whole:
-        close(r.binding[2:], ref['binding'][2:], key, max(1.0, abs(r.binding[4])))
+        b = r.binding
+        close([b.time, b.value, b.limit], ref['binding'][2:], key, max(1.0, abs(b.limit)))
         close([r.tau_max, r.phi_b_max], [ref['tau'], ref['phi']], key, max(1.0, r.tau_max))
     return tr
 

@@ -153,7 +153,7 @@ def test_a_cell_is_the_mlcc_of_the_ordinary_task_to_its_goal():
     row = evaluate_cell(spec, confs[cell.configuration], cell)
     assert row['label'] == 'B' and row['status'] == 'ok'
     assert row['lambda_max'] == m.lambda_max and row['evaluations'] == m.evaluations
-    assert row['binding'] == m.binding[0].name.lower()
+    assert row['binding'] == m.binding.kind.name.lower()
     np.testing.assert_allclose([row['goal_x'], row['goal_y'], row['goal_z']],
                                goal.translation, atol=1e-12)
 

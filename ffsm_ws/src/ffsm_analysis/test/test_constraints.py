@@ -69,7 +69,7 @@ def test_tight_base_rate_binds_and_reports_the_inertial_base_rate(scenarios):
     assert v.value == pytest.approx(w[k], rel=1e-9)
     assert np.all(w[:k] <= limit) and w[k] > limit            # the first sample over the limit
     r = evaluate_mlcc(tr, sc.payload, sc.search)
-    assert r.binding[0] == ConstraintKind.BASE_RATE
+    assert r.binding.kind == ConstraintKind.BASE_RATE
     assert r.lambda_max < evaluate_mlcc(TrajectoryTracker(sc.system, sc.task(q), sc.limits),
                                         sc.payload, sc.search).lambda_max
     assert np.linalg.norm(r.motion.base_velocity()[:, 3:], axis=1).max() <= limit

@@ -43,7 +43,7 @@ def product(name, conf):
 
 def same(a, b):
     assert a.competent == b.competent and a.lambda_max == b.lambda_max
-    assert a.binding[:2] == b.binding[:2]
+    assert (a.binding.kind, a.binding.index) == (b.binding.kind, b.binding.index)
     assert a.tau_max == pytest.approx(b.tau_max, rel=1e-9)
     assert a.phi_b_max == pytest.approx(b.phi_b_max, rel=1e-9)
 
@@ -61,12 +61,12 @@ def test_h1_gives_the_papers_pattern_not_its_numbers(rows):
     for scheme in ('pb', 'fixed'):
         a, b = rows[(f'H1 {scheme}', 'A')], rows[(f'H1 {scheme}', 'B')]
         # A torque-bound near 0.6 (paper 0.6103 / 499.43 N m / 4.77 deg) ...
-        assert a.binding[0] == ConstraintKind.JOINT_TORQUE
+        assert a.binding.kind == ConstraintKind.JOINT_TORQUE
         assert 0.5 < a.lambda_max < 0.8 and abs(a.lambda_max - 0.6103) > 0.03
         assert 495.0 <= a.tau_max <= 500.0
         assert 4.5 < math.degrees(a.phi_b_max) < 4.8
         # ... and B attitude-bound near 0.06-0.08 (paper 0.0753 / 4.98 deg).
-        assert b.binding[0] == ConstraintKind.BASE_ATTITUDE
+        assert b.binding.kind == ConstraintKind.BASE_ATTITUDE
         assert 0.04 < b.lambda_max < 0.09
         assert 4.9 < math.degrees(b.phi_b_max) <= 5.0
     assert rows[('H1 pb', 'A')].lambda_max > rows[('H1 fixed', 'A')].lambda_max

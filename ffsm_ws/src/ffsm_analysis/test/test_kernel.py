@@ -71,8 +71,8 @@ def test_mlcc_identical_on_both_paths(monkeypatch, scenarios, name, conf):
     assert cc.evaluations == py.evaluations and cc.refinements == py.refinements
     assert [e.lam for e in cc.trace] == [e.lam for e in py.trace]
     assert [e.feasible for e in cc.trace] == [e.feasible for e in py.trace]
-    assert cc.binding[:2] == py.binding[:2]
-    assert cc.binding[2] == py.binding[2]
+    assert (cc.binding.kind, cc.binding.index) == (py.binding.kind, py.binding.index)
+    assert cc.binding.time == py.binding.time
     assert_same_motion(cc.motion, py.motion)
     # Every early-exit run of the search stops at the same violation on both paths.
     for e_py, e_cc in zip(py.trace, cc.trace, strict=True):

@@ -82,7 +82,8 @@ def test_no_null_space_on_the_6_joint_arm(res):
     assert ref.competent and 0.0 < ref.lambda_max < 1.0
     for scheme in ('kinetic_energy', 'joint_rate'):
         r = res[('smallsat_6dof', 'A', scheme, 1.0)]
-        assert r.lambda_max == ref.lambda_max and r.binding[:2] == ref.binding[:2]
+        assert r.lambda_max == ref.lambda_max
+        assert (r.binding.kind, r.binding.index) == (ref.binding.kind, ref.binding.index)
         assert r.tau_max == ref.tau_max and r.phi_b_max == ref.phi_b_max
         assert r.evaluations == ref.evaluations
         assert np.array_equal(r.motion.q, ref.motion.q)
@@ -92,11 +93,11 @@ def test_kinetic_energy_lifts_the_rate_bound_configuration(res):
     mn = res[('variant_base_inertia', 'A', 'min_norm', None)]
     k1 = res[('variant_base_inertia', 'A', 'kinetic_energy', 0.1)]
     k3 = res[('variant_base_inertia', 'A', 'kinetic_energy', 0.3)]
-    assert mn.binding[:2] == (ConstraintKind.JOINT_RATE, 0)
+    assert (mn.binding.kind, mn.binding.index) == (ConstraintKind.JOINT_RATE, 0)
     assert mn.lambda_max == pytest.approx(0.24, abs=0.005)
-    assert k1.binding[0] == ConstraintKind.JOINT_RATE
+    assert k1.binding.kind == ConstraintKind.JOINT_RATE
     assert k1.lambda_max == pytest.approx(0.42, abs=0.005)
-    assert k3.binding[0] == ConstraintKind.BASE_ATTITUDE
+    assert k3.binding.kind == ConstraintKind.BASE_ATTITUDE
     assert k3.lambda_max == pytest.approx(0.5725, abs=0.005)
     assert mn.lambda_max < k1.lambda_max < k3.lambda_max
     assert k3.payload_mass > 2.0 * mn.payload_mass            # 17.2 t against 7.2 t
@@ -105,8 +106,8 @@ def test_kinetic_energy_lifts_the_rate_bound_configuration(res):
 def test_torque_bound_configuration_gains_only_the_search_resolution(res):
     mn = res[('variant_base_inertia', 'B', 'min_norm', None)]
     ke = res[('variant_base_inertia', 'B', 'kinetic_energy', 0.3)]
-    assert mn.binding[0] == ConstraintKind.JOINT_TORQUE
-    assert ke.binding[0] == ConstraintKind.BASE_ATTITUDE
+    assert mn.binding.kind == ConstraintKind.JOINT_TORQUE
+    assert ke.binding.kind == ConstraintKind.BASE_ATTITUDE
     assert ke.lambda_max >= mn.lambda_max and ke.lambda_max - mn.lambda_max < 0.005
     assert ke.tau_max < mn.tau_max                            # the torque is no longer binding
     # Both stop at the configuration-independent attitude ceiling reached from A.
@@ -138,7 +139,7 @@ def test_why_kinetic_energy_helps_and_the_others_do_not(diag):
 def test_paper_case_stays_degenerate(res):
     mn = res[('paper', 'A', 'min_norm', None)]
     ke = res[('paper', 'A', 'kinetic_energy', 0.3)]
-    assert mn.competent and mn.lambda_max == 0.0 and mn.binding[0] == ConstraintKind.JOINT_RATE
+    assert mn.competent and mn.lambda_max == 0.0 and mn.binding.kind == ConstraintKind.JOINT_RATE
     assert 0.0 < ke.lambda_max < 0.005 and ke.payload_mass < 150.0
 
 

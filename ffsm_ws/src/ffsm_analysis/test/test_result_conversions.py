@@ -16,7 +16,8 @@ import pytest
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.curves import run_point
 from ffsm_analysis.intervals import contains
-from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg, sweep_to_result
+from ffsm_analysis.nodes.constraint_msgs import UNBOUNDED_MARGIN, margins_to_msg
+from ffsm_analysis.nodes.conversions import sweep_to_result
 from ffsm_analysis.sweeps import configuration_sweep
 from ffsm_analysis.tracking import TrajectoryTracker
 from ffsm_msgs.action import AnalyzeCapacity

@@ -190,7 +190,7 @@ def test_incompetent_when_limits_too_tight(variant):
     tr = TrajectoryTracker(variant.system, variant.task(variant.configuration('A')), lim)
     res = evaluate_mlcc(tr, variant.payload, variant.search)
     assert not res.competent and res.lambda_max == 0.0
-    assert res.binding[0] == ConstraintKind.JOINT_RATE
+    assert res.binding.kind == ConstraintKind.JOINT_RATE
 
 
 @pytest.mark.parametrize('kw,field', [

@@ -11,8 +11,13 @@ import re
 import pytest
 
 from ffsm_analysis import kernel
-from ffsm_analysis.constraints import FAMILY_CLASSES, ConstraintKind
-from ffsm_msgs.msg import BindingConstraint
+from ffsm_analysis.constraints import (
+    FAMILY_CLASSES,
+    QUANTITY_REGISTRY,
+    ConstraintKind,
+    registered_families,
+)
+from ffsm_msgs.msg import BindingConstraint, ConstraintLimits, ConstraintMargins
 
 KERNEL_SOURCE = Path(__file__).resolve().parents[2] / 'ffsm_kernel' / 'src' / 'kernel.cpp'
 
@@ -34,6 +39,23 @@ def test_every_family_class_has_its_own_kind_and_name():
         assert c.name == c.kind.name.lower(), c
 
 
+def test_every_shipped_family_has_its_msg_constant_and_named_msg_fields():
+    """A shipped family: its ``KIND_*`` constant in BindingConstraint.msg (same code), its limit
+    fields named in ConstraintLimits.msg (the README's ``ros2 service call`` commands use them)
+    and its margin in ConstraintMargins.msg; every named msg field belongs to a family."""
+    msg_kinds = _msg_kinds()
+    limit_fields = set(ConstraintLimits.get_fields_and_field_types()) - {'family_limits'}
+    margin_fields = set(ConstraintMargins.get_fields_and_field_types())
+    for c in FAMILY_CLASSES:
+        assert msg_kinds[c.name.upper()] == int(c.kind), c
+        assert {f.name for f in c.fields} <= limit_fields, c
+        named = {'ee_position_error', 'ee_orientation_error'} if c.name == 'ee_tracking_error' \
+            else {c.name}
+        assert named <= margin_fields, c
+    assert limit_fields == {f.name for c in FAMILY_CLASSES for f in c.fields}
+    assert registered_families()[:len(FAMILY_CLASSES)] == FAMILY_CLASSES
+
+
 @pytest.mark.skipif(not KERNEL_SOURCE.is_file(), reason=f'no kernel source at {KERNEL_SOURCE}')
 def test_kernel_quantity_codes_equal_the_cpp_enum():
     """``kernel.QUANTITIES`` (Python name -> code) against ``enum Quantity`` in kernel.cpp."""
@@ -42,5 +64,6 @@ def test_kernel_quantity_codes_equal_the_cpp_enum():
     cpp = {m.group(1).lower(): int(m.group(2))
            for m in re.finditer(r'([A-Z_]+)\s*=\s*(\d+)', body)}
     assert kernel.QUANTITIES == cpp
-    # Every quantity the kernel checks is one a family reads.
+    # Every quantity the kernel checks is a registered one a family reads.
     assert set(kernel.QUANTITIES) <= {c.quantity for c in FAMILY_CLASSES}
+    assert all(QUANTITY_REGISTRY[q].kernel_code == code for q, code in cpp.items())

@@ -27,3 +27,7 @@ float64 tol_ee_orientation        # [rad]
 # x, y, z: 3 values or empty (off; 0 values are refused). Eq. 21 tolerance: 1 % of the limit.
 float64[] wheel_momentum_max      # |h_w,i|, momentum stored in the wheel array [N m s]
 float64[] wheel_torque_max        # |dh_w,i/dt|, the array's torque [N m]
+# Any registered constraint family's limit fields by name (FamilyLimit.name: a field name as
+# above, or one of a family without named fields here). At most one entry per field; a field
+# also set through its named field above, an unknown name or a wrong size => INVALID_REQUEST.
+FamilyLimit[] family_limits

@@ -17,5 +17,9 @@ float64 ee_orientation_error  # [rad]
 float64 wheel_momentum      # [N m s] (ConstraintLimits.wheel_momentum_max)
 float64 wheel_torque        # [N m] (ConstraintLimits.wheel_torque_max)
 
+# Every active constraint family (checking order), by name: the generic form of the fields above
+# (a family without a named field here appears only in this list).
+FamilyMargin[] families
+
 float64[] per_joint_torque_peak   # peak |tau_i| over the path per joint [N m]
 float64[] per_joint_rate_peak     # peak |qdot_i| over the path per joint [rad/s]

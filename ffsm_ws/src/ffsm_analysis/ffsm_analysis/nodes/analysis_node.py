@@ -77,7 +77,7 @@ from ..describe import describe_robot
 from ..duration import capacity_vs_duration, minimum_duration, time_scaled
 from ..ik import solve_initial_configuration
 from ..initial_configuration import optimize_initial_configuration
-from ..mlcc import Binding, check_feasibility
+from ..mlcc import check_feasibility
 from ..mounting import SpacecraftSpec
 from ..outputs import default_output_root, output_target
 from ..parallel import make_executor
@@ -97,6 +97,7 @@ from . import (
     in_result,
     spin,
 )
+from . import constraint_msgs as cm
 from . import conversions as cv
 from . import trajectory_goal as tg
 
@@ -280,7 +281,7 @@ class AnalysisNode(Node):
     def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
         """Task, payload and tracker of a request (node defaults for empty fields)."""
         sc = self.compute_scenario
-        limits = cv.require_bounded(cv.limits_from_msgs(request.limits, sc),
+        limits = cv.require_bounded(cm.limits_from_msgs(request.limits, sc),
                                     sc.system.joint_names)
         task = cv.task_from_msg(request.task, sc, self.bounds, limits)
         payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
@@ -365,8 +366,8 @@ class AnalysisNode(Node):
             response.minimum_duration = float(shortest.duration or 0.0)
             response.minimum_duration_runs = int(shortest.evaluations)
             if shortest.binding is not None:
-                response.minimum_duration_binding = cv.binding_to_msg(
-                    Binding.of(shortest.binding), sc.system.joint_names)
+                response.minimum_duration_binding = cm.binding_to_msg(
+                    shortest.binding, sc.system.joint_names)
         response.error_code = response.NONE
         return response
 
@@ -410,13 +411,11 @@ class AnalysisNode(Node):
         response.check = self._warn(cv.feasibility_to_msg(run, lam, payload, names,
                                                           request.include_motion))
         if res.violation is not None:
-            response.check.first_violation = cv.binding_to_msg(Binding.of(res.violation),
-                                                               names)
+            response.check.first_violation = cm.binding_to_msg(res.violation, names)
         if shortest is not None:
             response.uniform_duration = float(shortest.duration or 0.0)
             if shortest.binding is not None:
-                response.uniform_binding = cv.binding_to_msg(Binding.of(shortest.binding),
-                                                             names)
+                response.uniform_binding = cm.binding_to_msg(shortest.binding, names)
         response.error_code = response.NONE
         self.get_logger().info(
             f'time_optimal_timing: lambda {lam:g}: '

@@ -7,7 +7,6 @@ Every validation error is a ``RequestError`` whose message names the offending f
 from __future__ import annotations
 
 import math
-import sys
 from typing import TYPE_CHECKING, Any
 
 from builtin_interfaces.msg import Duration
@@ -24,7 +23,6 @@ from trajectory_msgs.msg import (
 from ffsm_msgs.msg import (
     BindingConstraint,
     ConstraintCapacity,
-    ConstraintMargins,
     FeasibilityResult,
     MlccResult,
     MotionPlan,
@@ -43,7 +41,9 @@ from ..poses import displaced, pose_text
 from ..redundancy import SCHEMES
 from ..time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
 from ..tracking import TrackingMode, TrackingResult, TrackingTask
+from ..tracking_modes import MODES
 from ..trajectory import EeTrajectory, TaskError
+from .constraint_msgs import UNBOUNDED_MARGIN, binding_to_msg, limits_from_msgs, margins_to_msg
 
 if TYPE_CHECKING:
     from ..sweeps import SweepResult
@@ -65,9 +65,6 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_job_seconds=1e300)
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
 MAX_NAME_LENGTH = 256             # characters of a frame name in a request
-# ConstraintMargins of a family with no finite limit (e.g. only continuous joints): finite, as
-# no NaN/inf leaves a node, and as far from "at the boundary" (0) as a float64 can be.
-UNBOUNDED_MARGIN = sys.float_info.max
 
 
 class IkFailed(RuntimeError):
@@ -342,8 +339,8 @@ def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
     (bounds or UNBOUNDED).samples(traj.duration if traj is not None else times['total_time'],
                                   times['control_period'])
     mode = int(msg.tracking_mode) or int(d.get('tracking_mode', 1))
-    if mode not in (1, 2, 3):
-        raise RequestError(f'task.tracking_mode: unknown mode {mode} (expected 0..3)')
+    if mode not in MODES:
+        raise RequestError(f'task.tracking_mode: unknown mode {mode} (0 or {sorted(MODES)})')
     final = _optional(msg.base_attitude_final, 'task.base_attitude_final')
     base_final = None
     if mode == TrackingMode.POSITION_BASE_ATTITUDE_PROFILE:
@@ -614,35 +611,6 @@ def payload_size_bound(scenario: Scenario) -> float:
     return max(10.0, 2.0 * arm_reach(scenario))
 
 
-def limits_from_msgs(seq: Any, scenario: Scenario) -> ConstraintLimits:
-    """Constraint limits (empty arrays => scenario default per field)."""
-    spec = _optional(seq, 'limits')
-    dft = scenario.limits
-    if spec is None:
-        return dft
-    n = scenario.system.n
-    kw = {}
-    for name in ('q_min', 'q_max', 'qdot_max', 'tau_min', 'tau_max', 'tol_q', 'tol_qdot',
-                 'tol_tau'):
-        vals = getattr(spec, name)
-        kw[name] = (_finite_list(vals, f'limits.{name}', n) if len(vals)
-                    else getattr(dft, name))
-    for name in ('base_attitude_max', 'tol_base_attitude'):
-        vals = _finite_list(getattr(spec, name), f'limits.{name}', 3)
-        kw[name] = vals if np.any(vals) else getattr(dft, name)
-    for name in ('base_rate_max', 'ee_position_error_max', 'ee_orientation_error_max',
-                 'tol_base_rate', 'tol_ee_position', 'tol_ee_orientation'):
-        v = float(getattr(spec, name))
-        kw[name] = v if v else getattr(dft, name)
-    for name in ('wheel_momentum_max', 'wheel_torque_max'):           # issue #22
-        vals = getattr(spec, name)
-        kw[name] = np.asarray(vals, float) if len(vals) else getattr(dft, name)
-    try:
-        return ConstraintLimits(**kw).validated(n)
-    except ValueError as exc:
-        raise RequestError(str(exc)) from exc
-
-
 def search_from_msgs(seq: Any, scenario: Scenario,
                      bounds: RequestBounds | None = None) -> SearchSettings:
     """Search settings (zero fields => scenario default), bounded in effort by ``bounds``."""
@@ -665,15 +633,6 @@ def search_from_msgs(seq: Any, scenario: Scenario,
 
 
 # --- results -----------------------------------------------------------------------------------
-def binding_to_msg(binding: tuple, joint_names: list[str]) -> BindingConstraint:
-    """(kind, index, time, value, limit) -> BindingConstraint (KIND_NONE: index -1, zeros)."""
-    kind, index, time, value, limit = binding
-    kind = ConstraintKind(int(kind))
-    name = index_name(kind, int(index), joint_names)
-    return BindingConstraint(kind=int(kind), kind_name=kind.name.lower(), index=int(index),
-                             name=name, time=_f(time), value=_f(value), limit=_f(limit))
-
-
 def _f(x: float) -> float:
     """A finite float for a message (no NaN/inf ever leaves the node: non-finite -> 0)."""
     return float(x) if math.isfinite(x) else 0.0
@@ -681,33 +640,6 @@ def _f(x: float) -> float:
 
 def _fl(xs: Any) -> list[float]:
     return [_f(float(x)) for x in np.ravel(xs)]
-
-
-def _margin(x: float) -> float:
-    """A family margin for a message: no finite limit (inf) -> :data:`UNBOUNDED_MARGIN`."""
-    if math.isinf(x):
-        return math.copysign(UNBOUNDED_MARGIN, x)
-    return _f(x)
-
-
-def margins_to_msg(res: TrackingResult) -> ConstraintMargins:
-    """Smallest margins per constraint family and per-joint peaks.
-
-    A family margin is the minimum over its constraints with a finite limit; a family without
-    any (every joint continuous) or switched off (base rate, end-effector error) reports
-    :data:`UNBOUNDED_MARGIN`, never 0 ("at the boundary").
-    """
-    m = res.family_margins()
-    ee = res.margins().get('ee_tracking_error', np.full(2, np.inf))
-    return ConstraintMargins(
-        joint_angle=_margin(m['joint_angle']), joint_rate=_margin(m['joint_rate']),
-        joint_torque=_margin(m['joint_torque']), base_attitude=_margin(m['base_attitude']),
-        base_rate=_margin(m.get('base_rate', math.inf)),
-        wheel_momentum=_margin(m.get('wheel_momentum', math.inf)),
-        wheel_torque=_margin(m.get('wheel_torque', math.inf)),
-        ee_position_error=_margin(float(ee[0])), ee_orientation_error=_margin(float(ee[1])),
-        per_joint_torque_peak=_fl(np.abs(res.tau).max(0)),
-        per_joint_rate_peak=_fl(np.abs(res.qdot).max(0)))
 
 
 def motion_to_msg(res: TrackingResult, joint_names: list[str], frame_id: str = 'inertial',
@@ -855,8 +787,7 @@ def feasibility_to_msg(res: TrackingResult, lam: float, payload: Payload,
                             payload_frame=payload.frame, tau_max=_f(res.tau_max),
                             phi_b_max=_f(res.phi_b_max))
     v = res.violation
-    out.first_violation = (binding_to_msg((v.kind, v.index, v.time, v.value, v.limit),
-                                          joint_names) if v else BindingConstraint())
+    out.first_violation = binding_to_msg(v, joint_names) if v else BindingConstraint()
     out.margins = margins_to_msg(res)
     out.wheel_momentum_peak = _fl(res.wheel_momentum_peak)
     if include_motion:

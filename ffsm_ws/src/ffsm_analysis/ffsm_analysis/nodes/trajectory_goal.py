@@ -27,6 +27,7 @@ from ..trajectory_optimization import (
     TrajectorySearch,
     space_for_task,
 )
+from . import constraint_msgs as cm
 from . import conversions as cv
 
 END_EFFECTOR = 'end_effector'
@@ -74,7 +75,7 @@ def parse_goal(goal: Any, scenario: Scenario, bounds: RequestBounds) -> Trajecto
     if len(goal.task.ee_trajectory.points):
         raise cv.RequestError('task.ee_trajectory: must be empty: the path from the start to '
                               'the goal pose is what optimize_trajectory chooses')
-    limits = cv.require_bounded(cv.limits_from_msgs(goal.limits, scenario),
+    limits = cv.require_bounded(cm.limits_from_msgs(goal.limits, scenario),
                                 scenario.system.joint_names)
     task = cv.task_from_msg(goal.task, scenario, bounds, limits)
     payload = cv.payload_from_msgs(goal.payload, scenario, bounds)
