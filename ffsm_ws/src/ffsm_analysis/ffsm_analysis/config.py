@@ -37,7 +37,8 @@ from .mounting import (
 )
 from .payload import Payload
 from .poses import displaced, pose_from_vector
-from .tracking import TrackingMode, TrackingTask
+from .tracking import TrackingTask
+from .tracking_modes import as_mode
 from .trajectory import EeTrajectory, TaskError
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
@@ -350,7 +351,7 @@ class Scenario:
             accel_time=float(d.get('accel_time', 20.0)),
             decel_time=float(d.get('decel_time', 20.0)),
             dt=float(d.get('control_period', 0.1)),
-            mode=TrackingMode(int(d.get('tracking_mode', 1))),
+            mode=as_mode(int(d.get('tracking_mode', 1))),
             feedback_gain=float(d.get('feedback_gain', 0.0)),
             ee_trajectory=self.ee_trajectory,
             redundancy=str(d.get('redundancy_resolution', 'min_norm')),

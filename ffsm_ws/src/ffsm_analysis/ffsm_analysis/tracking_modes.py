@@ -155,6 +155,13 @@ for _number, _cls in ((TrackingMode.POSE, PoseTracking),
     register_mode(_number, _cls)
 
 
+def unregister_mode(number: int) -> None:
+    """Remove a mode added by :func:`register_mode` (the paper's three stay)."""
+    if int(number) in tuple(TrackingMode) or int(number) not in MODES:
+        raise ValueError(f'tracking mode {number}: not a registered extra mode')
+    del MODES[int(number)]
+
+
 def as_mode(number: int) -> int:
     """A registered mode number as a :class:`TrackingMode` when it is one (TaskError if none)."""
     if int(number) not in MODES:

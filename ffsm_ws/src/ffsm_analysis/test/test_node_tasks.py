@@ -18,7 +18,7 @@ from ffsm_analysis.nodes.conversions import sec_to_duration
 from ffsm_analysis.tracking import TrajectoryTracker
 from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
-from ffsm_msgs.msg import BindingConstraint, MlccResult, PsoSettings
+from ffsm_msgs.msg import BindingConstraint, FamilyLimit, MlccResult, PsoSettings
 from ffsm_msgs.msg import ConstraintLimits as LimitsMsg
 from ffsm_msgs.srv import EvaluateMlcc, PlanMotion
 
@@ -159,6 +159,35 @@ def test_tight_base_rate_binds_and_is_reported_as_base_rate(ros, sc):
     # Off by default: the margin says "no limit", not "at the boundary".
     plain = _mlcc(ros, _request(three_points(sc, sc.configuration('A'))))
     assert plain.margins.base_rate > 1e300 and plain.margins.ee_position_error > 1e300
+
+
+def test_generic_family_limits_and_margins_over_the_service(ros, sc):
+    """``ConstraintLimits.family_limits`` (a limit field by name) equals the named field; an
+    unknown name is INVALID_REQUEST naming the entry, and the node keeps serving; the margins'
+    ``families`` list every active family (the named margin fields agree)."""
+    req = EvaluateMlcc.Request()
+    req.task.named_configuration = 'B'
+    req.task.control_period = Duration(sec=int(DT))
+    req.limits = [LimitsMsg(base_rate_max=0.001)]
+    named = _mlcc(ros, req)
+    req.limits = [LimitsMsg(family_limits=[FamilyLimit(name='base_rate_max', values=[0.001])])]
+    generic = _mlcc(ros, req)
+    assert generic.error_code == 0, generic.error_msg
+    assert generic.lambda_max == named.lambda_max
+    assert generic.binding.kind == named.binding.kind == BindingConstraint.KIND_BASE_RATE
+    fams = {f.name: f for f in generic.margins.families}
+    assert list(fams) == ['joint_rate', 'joint_angle', 'base_attitude', 'joint_torque',
+                          'base_rate']
+    assert fams['base_rate'].kind == BindingConstraint.KIND_BASE_RATE
+    for name in fams:
+        assert fams[name].margin == getattr(generic.margins, name), name
+        assert fams[name].margin == pytest.approx(min(fams[name].margins), abs=0.0)
+    req.limits = [LimitsMsg(family_limits=[FamilyLimit(name='base_rat_max', values=[0.1])])]
+    bad = _mlcc(ros, req)
+    assert bad.error_code == MlccResult.INVALID_REQUEST
+    assert 'limits.family_limits[0].name' in bad.error_msg and 'base_rat_max' in bad.error_msg
+    req.limits = [LimitsMsg(family_limits=[FamilyLimit(name='base_rate_max', values=[0.001])])]
+    assert _mlcc(ros, req).lambda_max == named.lambda_max           # still serving
 
 
 def test_redundancy_scheme_from_the_request(ros, sc):

@@ -1,4 +1,4 @@
-"""A brand-new constraint family as ONE class + its registration (issue #23, item 2).
+"""A brand-new constraint family (and tracking mode) as ONE class + its registration (#23).
 
 ``BaseSpeed`` bounds the speed of the base origin, |v_b| (m/s): a quantity *derived* from the
 run (the linear part of the base twist of Eq. 12), which no shipped family reads.  Declaring it
@@ -13,6 +13,7 @@ It uses the test-only kind code 200.  Shipping it would add one constant to
 checks that every shipped family has its msg constant); nothing else.
 """
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -34,6 +35,8 @@ from ffsm_analysis.constraints import (
 from ffsm_analysis.mlcc import check_feasibility, evaluate_mlcc
 from ffsm_analysis.nodes import constraint_msgs as cm
 from ffsm_analysis.tracking import TrajectoryTracker
+from ffsm_analysis.tracking_modes import PoseTracking, register_mode, unregister_mode
+from ffsm_analysis.trajectory import TaskError
 from ffsm_msgs.msg import ConstraintLimits as LimitsMsg
 from ffsm_msgs.msg import FamilyLimit
 
@@ -194,3 +197,36 @@ def test_a_field_set_both_ways_is_refused(sc):
         cm.limits_from_msgs([msg], sc)
     only = LimitsMsg(family_limits=[FamilyLimit(name='base_rate_max', values=[0.02])])
     assert cm.limits_from_msgs([only], sc).base_rate_max == 0.02
+
+
+class RecordedPose(PoseTracking):
+    """A test-only mode: pose tracking (mode 1's rows) under its own number."""
+
+    built = 0
+
+    @classmethod
+    def for_task(cls, mode, system, path, task):
+        cls.built += 1
+        return super().for_task(mode, system, path, task)
+
+
+def test_a_new_tracking_mode_is_one_class_and_its_registration(sc):
+    """As the redundancy schemes by name: number -> class; the tracker, YAML task and kernel
+    decision follow.  Its rows are mode 1's, so its run is mode 1's sample for sample."""
+    register_mode(201, RecordedPose)
+    try:
+        q = sc.configuration('B')
+        task = sc.task(q)
+        ref = TrajectoryTracker(sc.system, task, sc.limits).simulate(sc.payload, 0.3)
+        tr = TrajectoryTracker(sc.system, replace(task, mode=201), sc.limits)
+        assert isinstance(tr.rows, RecordedPose) and RecordedPose.built == 1
+        res = tr.simulate(sc.payload, 0.3)
+        assert np.array_equal(res.q, ref.q) and np.array_equal(res.tau, ref.tau)
+        assert kernel.task_reason(201, 0.0, False, None, 'min_norm', sc.limits) is not None
+        with pytest.raises(ValueError, match='taken'):
+            register_mode(201, RecordedPose)
+    finally:
+        unregister_mode(201)
+    with pytest.raises(TaskError, match=r'task.tracking_mode: unknown mode 201'):
+        TrajectoryTracker(sc.system, replace(sc.task(sc.configuration('B')), mode=201),
+                          sc.limits)
