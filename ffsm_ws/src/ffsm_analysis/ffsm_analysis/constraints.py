@@ -194,13 +194,16 @@ class LimitField:
             raise ValueError(f'LimitField {self.name}: shape in {_SHAPES}, check in {_CHECKS}')
 
     @property
-    def off(self) -> Any:
-        """The value of a field nobody set: 0 (scalar) or none (axes); others must be set."""
-        if self.shape == 'scalar':
-            return 0.0
+    def unset(self) -> Any:
+        """The value of a field nobody set: its default in SI (none for ``'axes'``).
+
+        Broadcast on validation; a field without a default (None: the model's) is required.
+        """
         if self.shape == 'axes':
             return np.zeros(0)
-        raise LimitsError(f'limits.{self.name}: required')
+        if self.default is None:
+            raise LimitsError(f'limits.{self.name}: required')
+        return math.radians(self.default) if self.angle else float(self.default)
 
     def validate(self, value: Any, n: int, done: dict[str, Any]) -> Any:
         """The checked value (``done``: the fields validated before, for a tolerance's limit)."""
@@ -276,12 +279,12 @@ class ConstraintLimits:
     extra: dict[str, Any] = field(default_factory=dict)   # fields of registered extra families
 
     def get(self, name: str) -> Any:
-        """The value of limit field ``name`` (named or ``extra``; an unset extra field: off)."""
+        """The value of limit field ``name`` (named or ``extra``; an unset extra: its default)."""
         if name in _NAMED_FIELDS:
             return getattr(self, name)
         if name in self.extra:
             return self.extra[name]
-        return limit_field(name).off
+        return limit_field(name).unset
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> ConstraintLimits:

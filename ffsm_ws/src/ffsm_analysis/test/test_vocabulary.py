@@ -39,21 +39,21 @@ def test_every_family_class_has_its_own_kind_and_name():
         assert c.name == c.kind.name.lower(), c
 
 
-def test_every_shipped_family_has_its_msg_constant_and_named_msg_fields():
-    """A shipped family: its ``KIND_*`` constant in BindingConstraint.msg (same code), its limit
-    fields named in ConstraintLimits.msg (the README's ``ros2 service call`` commands use them)
-    and its margin in ConstraintMargins.msg; every named msg field belongs to a family."""
+def test_every_shipped_family_has_its_msg_constant_and_named_msg_fields_map_to_families():
+    """A shipped family needs its ``KIND_*`` constant in BindingConstraint.msg (same code, the
+    name upper-cased); its limits need no msg field (``ConstraintLimits.family_limits`` carries
+    any registered field by name).  The named fields that exist (the README's ``ros2 service
+    call`` commands use them) must each be a registered family's limit field or margin."""
     msg_kinds = _msg_kinds()
-    limit_fields = set(ConstraintLimits.get_fields_and_field_types()) - {'family_limits'}
-    margin_fields = set(ConstraintMargins.get_fields_and_field_types())
     for c in FAMILY_CLASSES:
         assert msg_kinds[c.name.upper()] == int(c.kind), c
-        assert {f.name for f in c.fields} <= limit_fields, c
-        named = {'ee_position_error', 'ee_orientation_error'} if c.name == 'ee_tracking_error' \
-            else {c.name}
-        assert named <= margin_fields, c
-    assert limit_fields == {f.name for c in FAMILY_CLASSES for f in c.fields}
     assert registered_families()[:len(FAMILY_CLASSES)] == FAMILY_CLASSES
+    limit_fields = set(ConstraintLimits.get_fields_and_field_types()) - {'family_limits'}
+    assert limit_fields <= {f.name for c in FAMILY_CLASSES for f in c.fields}
+    margin_fields = set(ConstraintMargins.get_fields_and_field_types()) - {
+        'families', 'per_joint_torque_peak', 'per_joint_rate_peak'}
+    ee = {'ee_position_error', 'ee_orientation_error'}      # the two halves of one family
+    assert margin_fields - ee <= {c.name for c in FAMILY_CLASSES}
 
 
 @pytest.mark.skipif(not KERNEL_SOURCE.is_file(), reason=f'no kernel source at {KERNEL_SOURCE}')
