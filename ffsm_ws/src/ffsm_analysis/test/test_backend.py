@@ -86,8 +86,8 @@ def assert_same_run(a, b):
         assert (va.kind, va.index, va.time, va.limit) == (vb.kind, vb.index, vb.time, vb.limit)
         assert va.value == pytest.approx(vb.value, rel=1e-9, abs=1e-12)
     ba, bb = a.binding(), b.binding()
-    assert ba[:3] == bb[:3]
-    assert ba[3] == pytest.approx(bb[3], rel=1e-9, abs=1e-12)
+    assert (ba.kind, ba.index, ba.time) == (bb.kind, bb.index, bb.time)
+    assert ba.value == pytest.approx(bb.value, rel=1e-9, abs=1e-12)
     ma, mb = a.family_margins(), b.family_margins()
     assert ma.keys() == mb.keys()
     for name in ma:

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from ffsm_analysis.motion.tracking import TrajectoryTracker
-from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg, sweep_to_result
+from ffsm_analysis.nodes.constraint_msgs import UNBOUNDED_MARGIN, margins_to_msg
+from ffsm_analysis.nodes.conversions import sweep_to_result
 from ffsm_analysis.scenario.config import load_scenario
 from ffsm_analysis.study.curves import run_point
 from ffsm_analysis.study.intervals import contains

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ffsm_analysis.motion.constraints import ConstraintKind, Violation
+from ffsm_analysis.motion.constraints import ConstraintKind, Violation, kind_name
 from ffsm_analysis.motion.tracking import (
     TrackingMode,
     TrackingResult,
@@ -322,7 +322,7 @@ def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: A
 
     first = _first_of(run, PATH_INVARIANT)
     if first is not None:
-        return fail(first, f'{first.kind.name.lower()} is violated along the path at this '
+        return fail(first, f'{kind_name(first.kind)} is violated along the path at this '
                            'payload: it does not depend on the timing, no timing helps')
     if not (run.complete and np.all(np.isfinite(run.q))):
         return fail(run.violation, 'the path could not be tracked at this payload')

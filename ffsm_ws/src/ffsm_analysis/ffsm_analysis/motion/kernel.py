@@ -34,6 +34,7 @@ from ffsm_analysis.motion.constraints import (
     ConstraintLimits,
     MagnitudeConstraint,
     Violation,
+    kernel_quantity_codes,
 )
 
 _LOG = logging.getLogger('ffsm_analysis.motion.kernel')
@@ -85,8 +86,9 @@ def status() -> str:
             f'Eigen {_EXT.EIGEN_VERSION}) for open-loop pose tracking, Python loop otherwise')
 
 
-# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes).
-QUANTITIES = {'qdot': 0, 'q': 1, 'euler': 2, 'tau': 3, 'base_rate': 4}
+# The quantities the kernel computes and checks (ffsm_kernel's Quantity codes), from the
+# registry (Quantity.kernel_code); test_vocabulary checks them against the C++ enum.
+QUANTITIES = kernel_quantity_codes()
 
 
 def fallback_reason(run: RunSpec | RunSource) -> str | None:

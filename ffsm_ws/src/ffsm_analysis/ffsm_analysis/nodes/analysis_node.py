@@ -51,7 +51,7 @@ from std_msgs.msg import String
 
 from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_capacity
 from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
-from ffsm_analysis.capacity.mlcc import Binding, check_feasibility
+from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.capacity.time_optimal import time_optimal_timing
 from ffsm_analysis.model.mounting import SpacecraftSpec
 from ffsm_analysis.motion import kernel
@@ -67,6 +67,7 @@ from ffsm_analysis.nodes import (
     in_result,
     spin,
 )
+from ffsm_analysis.nodes import constraint_msgs as cm
 from ffsm_analysis.nodes import conversions as cv
 from ffsm_analysis.nodes import trajectory_goal as tg
 from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
@@ -279,7 +280,7 @@ class AnalysisNode(Node):
     def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
         """Task, payload and tracker of a request (node defaults for empty fields)."""
         sc = self.compute_scenario
-        limits = cv.require_bounded(cv.limits_from_msgs(request.limits, sc),
+        limits = cv.require_bounded(cm.limits_from_msgs(request.limits, sc),
                                     sc.system.joint_names)
         task = cv.task_from_msg(request.task, sc, self.bounds, limits)
         payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
@@ -364,8 +365,8 @@ class AnalysisNode(Node):
             response.minimum_duration = float(shortest.duration or 0.0)
             response.minimum_duration_runs = int(shortest.evaluations)
             if shortest.binding is not None:
-                response.minimum_duration_binding = cv.binding_to_msg(
-                    Binding.of(shortest.binding), sc.system.joint_names)
+                response.minimum_duration_binding = cm.binding_to_msg(
+                    shortest.binding, sc.system.joint_names)
         response.error_code = response.NONE
         return response
 
@@ -409,13 +410,11 @@ class AnalysisNode(Node):
         response.check = self._warn(cv.feasibility_to_msg(run, lam, payload, names,
                                                           request.include_motion))
         if res.violation is not None:
-            response.check.first_violation = cv.binding_to_msg(Binding.of(res.violation),
-                                                               names)
+            response.check.first_violation = cm.binding_to_msg(res.violation, names)
         if shortest is not None:
             response.uniform_duration = float(shortest.duration or 0.0)
             if shortest.binding is not None:
-                response.uniform_binding = cv.binding_to_msg(Binding.of(shortest.binding),
-                                                             names)
+                response.uniform_binding = cm.binding_to_msg(shortest.binding, names)
         response.error_code = response.NONE
         self.get_logger().info(
             f'time_optimal_timing: lambda {lam:g}: '

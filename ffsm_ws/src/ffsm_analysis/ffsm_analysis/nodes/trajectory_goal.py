@@ -18,6 +18,7 @@ from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.motion.constraints import ConstraintLimits
 from ffsm_analysis.motion.tracking import TrackingTask
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.nodes import constraint_msgs as cm
 from ffsm_analysis.nodes import conversions as cv
 from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
 from ffsm_analysis.optimization.trajectory_optimization import (
@@ -74,7 +75,7 @@ def parse_goal(goal: Any, scenario: Scenario, bounds: RequestBounds) -> Trajecto
     if len(goal.task.ee_trajectory.points):
         raise cv.RequestError('task.ee_trajectory: must be empty: the path from the start to '
                               'the goal pose is what optimize_trajectory chooses')
-    limits = cv.require_bounded(cv.limits_from_msgs(goal.limits, scenario),
+    limits = cv.require_bounded(cm.limits_from_msgs(goal.limits, scenario),
                                 scenario.system.joint_names)
     task = cv.task_from_msg(goal.task, scenario, bounds, limits)
     payload = cv.payload_from_msgs(goal.payload, scenario, bounds)
