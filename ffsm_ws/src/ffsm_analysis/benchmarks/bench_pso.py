@@ -29,6 +29,7 @@ except ImportError:
 
 from ffsm_analysis.initial_configuration import optimize_initial_configuration  # noqa: E402
 from ffsm_analysis.parallel import make_executor, scenario_key  # noqa: E402
+from ffsm_analysis.problem import Problem  # noqa: E402
 
 
 def _deg(q: np.ndarray | None) -> list[float] | None:
@@ -73,8 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     with make_executor(a.workers, a.scheduler, scenario=scenario) as ex:
         print(f'{type(ex).__name__} with {ex.workers} worker(s); scenario {scenario}; '
               f'{a.particles} particles x {a.generations} generations', flush=True)
-        r = optimize_initial_configuration(scenario, settings, ex, progress,
-                                           minimize=a.minimize, task_overrides=overrides)
+        r = optimize_initial_configuration(Problem.from_overrides(scenario, overrides), settings,
+                                           ex, progress, minimize=a.minimize)
 
     binding = None if r.mlcc is None else getattr(r.mlcc.binding[0], 'name', r.mlcc.binding[0])
     per_eval = r.wall_time / max(r.evaluations, 1)

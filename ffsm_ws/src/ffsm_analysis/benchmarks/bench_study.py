@@ -29,6 +29,7 @@ from ffsm_analysis.config import load_scenario  # noqa: E402
 from ffsm_analysis.curves import constraint_curves, lambda_grid  # noqa: E402
 from ffsm_analysis.intervals import format_intervals  # noqa: E402
 from ffsm_analysis.parallel import ProcessExecutor, scenario_key  # noqa: E402
+from ffsm_analysis.problem import Problem  # noqa: E402
 from ffsm_analysis.sweeps import configuration_sweep  # noqa: E402
 
 
@@ -48,12 +49,13 @@ def main(argv: list[str] | None = None) -> int:
     lam = lambda_grid(a.lambda_points)
     key = scenario_key(a.scenario)
     sc = load_scenario(a.scenario)
+    problem = Problem.from_overrides(key, ov)
     print(f'scenario {sc.name}, {lam.size} lambda points, dt '
           f'{ov.get("dt", sc.task_defaults.get("control_period", 0.1))} s, '
           f'{os.cpu_count()} cores')
     for conf in ('A', 'B'):
         t0 = time.perf_counter()
-        c = constraint_curves(sc, conf, lam, task_overrides=ov)
+        c = constraint_curves(Problem.from_overrides(sc, ov), conf, lam)
         t = time.perf_counter() - t0
         print(f'curves {conf}: {t:6.2f} s ({t / lam.size * 1e3:5.1f} ms per point); feasible '
               f'{format_intervals(c.intervals)}; statuses '
@@ -63,11 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     for label in ('serial', f'{workers} workers'):
         t0 = time.perf_counter()
         if label == 'serial':
-            r = configuration_sweep(key, a.configurations, a.seed, lam, task_overrides=ov)
+            r = configuration_sweep(problem, a.configurations, a.seed, lam)
         else:
             with ProcessExecutor(workers, scenario=key) as ex:
-                r = configuration_sweep(key, a.configurations, a.seed, lam, ex,
-                                        task_overrides=ov)
+                r = configuration_sweep(problem, a.configurations, a.seed, lam, ex)
         t = time.perf_counter() - t0
         results[label] = r
         print(f'sweep {a.configurations} configurations, {label:<10}: {t:7.2f} s '

@@ -10,7 +10,7 @@ Every cell is one ordinary straight-line task from q_ini to its goal, evaluated 
 :func:`ffsm_analysis.capacity.evaluate_capacity`.
 
 Determinism and resume: the cells are listed in a fixed order (configuration, orientation, goal),
-each with a SHA-256 of its inputs (the system source and task overrides, q_ini, the goal, the
+each with a SHA-256 of its inputs (the system source and the problem, q_ini, the goal, the
 search settings); the cells are cut into chunks of ``chunk_size`` (sized once from a measurement,
 then written into the store's manifest), each chunk one task of the engine.  Each finished chunk is
 written as one Parquet file (atomically: temporary name, then rename) under ``cells/`` of the
@@ -38,9 +38,9 @@ from typing import Any
 import numpy as np
 
 from .outputs import OutputTarget, _open_dir, _walk
-from .parallel import EvaluationCanceled, Executor, SerialExecutor, cached_scenario, scenario_key
+from .parallel import EvaluationCanceled, Executor, SerialExecutor, scenario_key
 from .poses import displaced, pose_from_vector
-from .problem import Problem
+from .problem import Problem, as_problem
 from .serialization import jsonable
 
 GRID_KINDS = ('box', 'shell')
@@ -133,23 +133,27 @@ class GoalGrid:
 class AtlasSpec:
     """What an atlas computes (everything the cells' values depend on).
 
-    ``scenario``: scenario name/path (or ScenarioSource); ``task_overrides``: as for
-    :func:`~ffsm_analysis.sweeps.configuration_sweep` (TrackingTask fields and the core objects
-    ``payload``, ``limits``, ``search``); ``orientations``: goal rotations (phi_1, phi_2, phi_3)
+    ``problem``: the :class:`~ffsm_analysis.problem.Problem` every cell shares (system source,
+    task, payload, limits, search, IK; a scenario name/path: its default problem), whose goal
+    each cell sets; ``orientations``: goal rotations (phi_1, phi_2, phi_3)
     [rad], R = Rz Ry Rx about inertial axes, applied as ``R_d R_0``; ``configurations``: named
     initial configurations; ``ik_seeds`` random seeds (``numpy.random.default_rng(seed)``,
     uniform in the joint limits) solved by the IK to x_e_ini (failures dropped);
     ``breakdown``: per-family limits and the capacity binding family (about 10x the cost).
     """
 
-    scenario: Any
+    problem: Problem | Any
     grid: GoalGrid = field(default_factory=GoalGrid)
     orientations: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)
     configurations: tuple[str, ...] = ()
     ik_seeds: int = 0
     seed: int = 0
     breakdown: bool = False
-    task_overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def scenario(self) -> Any:
+        """The system source (the problem's)."""
+        return as_problem(self.problem).source
 
     def validated(self, max_goals: int | None = None) -> AtlasSpec:
         """Check every field (``AtlasError`` naming it) and return the normalized spec."""
@@ -165,25 +169,27 @@ class AtlasSpec:
             raise AtlasError('ik_seeds, seed: must be integers >= 0')
         if not names and not self.ik_seeds:
             raise AtlasError('configurations: give named configurations or ik_seeds > 0')
-        ov = dict(self.task_overrides)
-        if ov.get('ee_trajectory') is not None or ov.get('ee_pose_des') is not None:
-            raise AtlasError('task_overrides: the atlas sets the goal of every cell '
+        task = as_problem(self.problem).task
+        if task.ee_trajectory is not None or task.ee_pose_des is not None:
+            raise AtlasError('problem.task: the atlas sets the goal of every cell '
                              '(no ee_pose_des / ee_trajectory)')
-        ov.pop('ee_pose_des', None)
-        ov['ee_trajectory'] = None            # straight lines, also for a waypoint scenario
-        return AtlasSpec(self.scenario, grid, ori, names, int(self.ik_seeds), int(self.seed),
-                         bool(self.breakdown), ov)
+        # straight lines, also for a waypoint scenario
+        problem = as_problem(self.problem).with_task(ee_trajectory=None)
+        return AtlasSpec(problem, grid, ori, names, int(self.ik_seeds), int(self.seed),
+                         bool(self.breakdown))
 
     def fingerprint(self) -> str:
-        """SHA-256 of everything the cells share (system source, task overrides, breakdown).
+        """SHA-256 of everything the cells share (system source, problem, breakdown).
 
-        Floats enter as their shortest exact text (``jsonable``), so any change of a limit or
-        a payload value changes it.
+        The problem enters as its flat mapping (:meth:`Problem.overrides`, stored under the
+        key ``task_overrides`` as before).  Floats enter as their shortest exact text
+        (``jsonable``), so any change of a limit or a payload value changes it.
         """
+        over = as_problem(self.problem).overrides()
         try:
-            ov = _canonical({k: self.task_overrides[k] for k in sorted(self.task_overrides)})
+            ov = _canonical({k: over[k] for k in sorted(over)})
         except TypeError:                      # pragma: no cover - an object jsonable refuses
-            ov = repr(sorted(self.task_overrides.items()))
+            ov = repr(sorted(over.items()))
         text = _canonical({'version': STORE_VERSION, 'breakdown': self.breakdown,
                            'scenario': repr(scenario_key(self.scenario)), 'task_overrides': ov})
         return hashlib.sha256(text.encode()).hexdigest()
@@ -224,8 +230,8 @@ def resolve_configurations(spec: AtlasSpec) -> tuple[list[Configuration], int]:
     """Named configurations, then the IK-solved seeds (in seed order); and the IK failures."""
     from .sweeps import random_seeds
 
-    sc = cached_scenario(scenario_key(spec.scenario)) if not hasattr(
-        spec.scenario, 'system') else spec.scenario
+    problem = as_problem(spec.problem)
+    sc = problem.scenario()
     out = []
     for name in spec.configurations:
         try:
@@ -236,7 +242,6 @@ def resolve_configurations(spec: AtlasSpec) -> tuple[list[Configuration], int]:
         out.append(Configuration(name, tuple(float(x) for x in q)))
     failures = 0
     if spec.ik_seeds:
-        problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
         seeds = random_seeds(spec.ik_seeds, spec.seed, sc.system.q_min, sc.system.q_max)
         for i, q_r in enumerate(seeds):
             ik, _ = problem.solve_seed(q_r)
@@ -296,7 +301,7 @@ def _family_columns(spec: AtlasSpec) -> list[str]:
         return []
     key = spec.fingerprint()
     if key not in _FAMILIES:
-        problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+        problem = as_problem(spec.problem)
         sc = problem.scenario()
         q = np.clip(np.zeros(sc.system.n), sc.system.q_min, sc.system.q_max)
         names = [f.name for f in problem.tracker(q).families] + ['singularity']
@@ -326,7 +331,7 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
     from .capacity import evaluate_capacity
     from .mlcc import evaluate_mlcc
 
-    problem = Problem.from_overrides(spec.scenario, spec.task_overrides)
+    problem = as_problem(spec.problem)
     sc = problem.scenario()
     q = np.asarray(conf.q_ini, dtype=float)
     start = sc.system.ee_pose(sc.system.configuration(q, problem.base_pose()))
@@ -344,8 +349,7 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
     for name in _family_columns(spec):
         row[name] = math.nan
     try:
-        problem.task['ee_pose_des'] = goal
-        tracker = problem.tracker(q)
+        tracker = problem.with_task(ee_pose_des=goal).tracker(q)
         payload, _, search = problem.resolved()
         m = (evaluate_capacity(tracker, payload, search) if spec.breakdown
              else evaluate_mlcc(tracker, payload, search, complete_motion=False))
@@ -366,7 +370,7 @@ def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration
                          cells: Sequence[Cell]) -> float:
     """Wall time of the first cell evaluated here (the faster of two runs: the first warms up)."""
     job = ChunkJob(spec, tuple(configurations))
-    Problem.from_overrides(spec.scenario, spec.task_overrides).scenario()
+    as_problem(spec.problem).scenario()
     best = math.inf
     for _ in range(2):
         t0 = time.perf_counter()
@@ -542,7 +546,7 @@ def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
                ) -> tuple[AtlasSpec, list[Configuration], list[Cell], int]:
     """Validate the spec, solve its configurations and list its cells (nothing evaluated)."""
     spec = spec.validated()
-    Problem.from_overrides(spec.scenario, spec.task_overrides).validate()
+    as_problem(spec.problem).validate()
     confs, failures = resolve_configurations(spec)
     if not confs:
         raise AtlasError(f'configurations: none usable ({failures} IK failures)')
@@ -596,7 +600,7 @@ def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
             'grid': asdict(spec.grid),
             'orientations': spec.orientations, 'breakdown': spec.breakdown,
             'configurations': [asdict(c) for c in confs],
-            'task_overrides': {k: jsonable(v) for k, v in spec.task_overrides.items()}})
+            'task_overrides': jsonable(as_problem(spec.problem).overrides())})
     bounds = chunk_bounds(len(cells), size)
     names = [store.chunk_name(i, cells[a:b]) for i, (a, b) in enumerate(bounds)]
     have = store.finished()

@@ -16,6 +16,7 @@ from typing import Any
 from .atlas import AtlasError, AtlasSpec, GoalGrid, plan_atlas, run_atlas
 from .mlcc import SearchSettings
 from .parallel import make_executor, scenario_key
+from .problem import Problem, TaskSpec
 from .study import _float_arg, _int_arg
 
 
@@ -80,22 +81,21 @@ def spec_from_args(a: argparse.Namespace) -> AtlasSpec:
 
     key = scenario_key(a.scenario)
     sc = cached_scenario(key)
-    overrides: dict[str, Any] = {}
-    if a.dt is not None:
-        overrides['dt'] = a.dt
+    search = None
     if a.search_step is not None or a.search_refinements is not None:
         st = sc.search
-        overrides['search'] = SearchSettings(
+        search = SearchSettings(
             a.search_step if a.search_step is not None else st.initial_step,
             a.search_refinements if a.search_refinements is not None else st.max_refinements,
             st.lambda_upper)
+    problem = Problem(key, TaskSpec(dt=a.dt), search=search)
     names = a.configuration
     if names is None:
         names = [] if a.ik_seeds else sorted(sc.named_configurations)
     pts = tuple(int(p) for p in a.points)
     grid = GoalGrid(a.grid, tuple(a.lower), tuple(a.upper), pts, tuple(a.radii), a.directions)
-    return AtlasSpec(key, grid, tuple(a.orientation or [(0.0, 0.0, 0.0)]), tuple(names),
-                     a.ik_seeds, a.seed, a.breakdown, overrides)
+    return AtlasSpec(problem, grid, tuple(a.orientation or [(0.0, 0.0, 0.0)]), tuple(names),
+                     a.ik_seeds, a.seed, a.breakdown)
 
 
 class TqdmProgress:

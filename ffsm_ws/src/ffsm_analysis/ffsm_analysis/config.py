@@ -19,6 +19,7 @@ import yaml
 from .attitude_control import BaseControl
 from .constraints import ConstraintLimits
 from .free_floating import FreeFloatingManipulator
+from .ik import IkSettings
 from .mlcc import SearchSettings
 from .model import (
     PLACEHOLDER_RATE_EFFORT,
@@ -306,7 +307,7 @@ class Scenario:
     search: SearchSettings
     task_defaults: dict[str, Any]
     named_configurations: dict[str, np.ndarray]
-    ik: dict[str, Any] = field(default_factory=dict)
+    ik: IkSettings = field(default_factory=IkSettings)
     pso: dict[str, Any] = field(default_factory=dict)
     model_file: str = ''
     limit_sources: dict[str, str] = field(default_factory=dict)
@@ -365,6 +366,11 @@ class Scenario:
         """Default x_b_ini."""
         return pose_from_vector(self.task_defaults.get('base_pose_ini', [0.0] * 6))
 
+    @property
+    def default_configuration(self) -> str:
+        """Name of the default initial configuration (``task.default_configuration``; 'A')."""
+        return str(self.task_defaults.get('default_configuration', 'A'))
+
     def configuration(self, name: str) -> np.ndarray:
         """A named initial configuration (rad)."""
         if name not in self.named_configurations:
@@ -376,7 +382,7 @@ class Scenario:
         """Default task from ``q_ini`` (default: the default named configuration)."""
         d = self.task_defaults
         if q_ini is None:
-            q_ini = self.configuration(d.get('default_configuration', 'A'))
+            q_ini = self.configuration(self.default_configuration)
         kw: dict[str, Any] = dict(
             q_ini=np.asarray(q_ini, dtype=float), ee_pose_des=self.ee_pose_des,
             base_pose_ini=self.base_pose_ini, total_time=float(d.get('total_time', 80.0)),
@@ -621,8 +627,8 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
                               int(s.get('max_refinements', 15)),
                               float(s.get('lambda_upper', 1.0))).validated(),
         task_defaults=dict(cfg.get('task', {})), named_configurations=named,
-        ik=dict(cfg.get('ik', {})), pso=dict(cfg.get('pso', {})), model_file=built.model_file,
-        limit_sources=limit_sources(limits_section, system), notes=notes,
+        ik=IkSettings.from_dict(cfg.get('ik')), pso=dict(cfg.get('pso', {})), notes=notes,
+        model_file=built.model_file, limit_sources=limit_sources(limits_section, system),
         warnings=built.warnings, urdf_text=built.urdf_text)
     _ = sc.ee_trajectory, sc.ee_displacement   # malformed task poses fail at load time
     return sc

@@ -10,16 +10,17 @@
 Runs whose peaks are not physical answers are labelled instead of reported: every point has a
 ``status`` in :data:`STATUSES`.  ``'singular'`` means a SINGULARITY violation (J* or H_b lost
 rank), non-finite values, joint rates above ``rate_factor`` times their limit or torques above
-``torque_factor`` times their limit (the generalized Jacobian is near-singular and the motion is
-numerically meaningless); such points carry NaN values (the measured ones stay in ``raw``).
+``torque_factor`` times their limit (:class:`SingularBounds`; the generalized Jacobian is
+near-singular and the motion is numerically meaningless); such points carry NaN values (the
+measured ones stay in ``raw``).  Both functions take a :class:`~ffsm_analysis.problem.Problem`
+(or a scenario: its default problem).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 import math
-import os
 from typing import Any, TypeVar
 
 import numpy as np
@@ -31,11 +32,7 @@ from .intervals import (
     feasible_intervals,
 )
 from .mlcc import evaluate_mlcc
-from .parallel import (
-    cached_scenario,
-    scenario_key,
-)
-from .problem import Problem
+from .problem import Problem, as_problem
 from .tracking import TrackingResult, TrajectoryTracker
 
 STATUSES = ('ok', 'infeasible', 'singular')
@@ -43,6 +40,29 @@ RATE_FACTOR = 100.0          # |qdot| above 100 x its limit: near-singular J*
 TORQUE_FACTOR = 1.0e4        # |tau| above 1e4 x its limit: numerically meaningless
 DEFAULT_COEFFICIENTS = tuple(float(k) for k in np.round(np.linspace(0.05, 1.0, 20), 4))
 CURVE_VALUES = ('phi_b_max', 'tau_max', 'qdot_max', 'joint_angle_margin')
+
+
+
+def _factor(value: float, name: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 1.0):
+        raise ValueError(f'{name}: must be finite and > 1, got {value!r}')
+    return v
+
+
+@dataclass(frozen=True)
+class SingularBounds:
+    """Peaks beyond these multiples of their limits mark a run ``'singular'`` (module doc)."""
+
+    rate_factor: float = RATE_FACTOR       # |qdot| above rate_factor x qdot_max
+    torque_factor: float = TORQUE_FACTOR   # |tau| above torque_factor x the torque limit
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'rate_factor', _factor(self.rate_factor, 'rate_factor'))
+        object.__setattr__(self, 'torque_factor', _factor(self.torque_factor, 'torque_factor'))
+
+
+SINGULAR = SingularBounds()
 
 # progress(done items, total items, elapsed s)
 Progress = Callable[[int, int, float], Any]
@@ -186,22 +206,6 @@ def check_lambdas(lambdas: object) -> np.ndarray:
     return lam
 
 
-def _factor(value: float, name: str) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v > 1.0):
-        raise ValueError(f'{name}: must be finite and > 1, got {value!r}')
-    return v
-
-
-def _scenario(scenario: Any) -> Any:
-    """A Scenario object, or this thread's cached copy of a scenario name/path."""
-    if isinstance(scenario, (str, os.PathLike)) or hasattr(scenario, 'load'):
-        return cached_scenario(scenario_key(scenario))
-    if not hasattr(scenario, 'system') or not hasattr(scenario, 'task'):
-        raise ValueError(f'scenario: expected a Scenario or a scenario name, got {scenario!r}')
-    return scenario
-
-
 def _q_ini(sc: Any, q_ini: Any) -> np.ndarray:
     if isinstance(q_ini, str):
         try:
@@ -215,18 +219,8 @@ def _q_ini(sc: Any, q_ini: Any) -> np.ndarray:
     return q
 
 
-def make_tracker(sc: Any, q_ini: np.ndarray,
-                 task_overrides: Mapping[str, Any] | None = None) -> TrajectoryTracker:
-    """Tracker of the scenario's task from ``q_ini`` (``ValueError`` on bad overrides)."""
-    problem = Problem.from_overrides(sc, task_overrides)
-    try:
-        return problem.tracker(q_ini)
-    except TypeError as exc:
-        raise ValueError(f'task_overrides: {exc}') from exc
-
-
 def classify_run(res: TrackingResult, limits: ConstraintLimits,
-                 rate_factor: float = RATE_FACTOR, torque_factor: float = TORQUE_FACTOR) -> str:
+                 singular: SingularBounds = SINGULAR) -> str:
     """``'ok'`` (feasible), ``'infeasible'`` or ``'singular'`` (see the module docstring)."""
     v = res.violation
     if v is not None and v.kind == ConstraintKind.SINGULARITY:
@@ -234,20 +228,19 @@ def classify_run(res: TrackingResult, limits: ConstraintLimits,
     arrays = (res.q, res.qdot, res.tau, res.base_euler)
     if not all(np.all(np.isfinite(a)) for a in arrays):
         return 'singular'
-    if res.qdot.size and np.any(np.abs(res.qdot).max(0) > rate_factor * limits.qdot_max):
+    if res.qdot.size and np.any(np.abs(res.qdot).max(0) > singular.rate_factor * limits.qdot_max):
         return 'singular'
     tau_lim = np.maximum(-limits.tau_min, limits.tau_max)
-    if res.tau.size and np.any(np.abs(res.tau).max(0) > torque_factor * tau_lim):
+    if res.tau.size and np.any(np.abs(res.tau).max(0) > singular.torque_factor * tau_lim):
         return 'singular'
     return 'ok' if res.feasible else 'infeasible'
 
 
 def run_point(tracker: TrajectoryTracker, payload: Any, lam: float,
-              rate_factor: float = RATE_FACTOR,
-              torque_factor: float = TORQUE_FACTOR) -> CurvePoint:
+              singular: SingularBounds = SINGULAR) -> CurvePoint:
     """One full run (``early_exit=False``) at coefficient ``lam``, reduced to curve values."""
     res = tracker.simulate(payload, float(lam), early_exit=False)
-    status = classify_run(res, tracker.limits, rate_factor, torque_factor)
+    status = classify_run(res, tracker.limits, singular)
     raw = PeakValues(phi_b_max=res.phi_b_max, tau_max=res.tau_max,
                      qdot_max=float(np.max(np.abs(res.qdot))) if res.qdot.size else 0.0,
                      joint_angle_margin=res.family_margins()['joint_angle'])
@@ -274,29 +267,35 @@ def _series(cls: type[_S], points: Sequence[CurvePoint], lambdas: np.ndarray,
 
 
 def curves_of_tracker(tracker: TrajectoryTracker, payload: Any, lambdas: Sequence[float],
-                      rate_factor: float = RATE_FACTOR,
-                      torque_factor: float = TORQUE_FACTOR) -> ConstraintCurves:
+                      singular: SingularBounds = SINGULAR) -> ConstraintCurves:
     """:func:`constraint_curves` for an existing tracker."""
     lam = check_lambdas(lambdas)
-    rf, tf = _factor(rate_factor, 'rate_factor'), _factor(torque_factor, 'torque_factor')
-    pts = [run_point(tracker, payload, x, rf, tf) for x in lam]
+    pts = [run_point(tracker, payload, x, singular) for x in lam]
     return _series(ConstraintCurves, pts, lam, tracker.limits,
                    intervals=feasible_intervals(lam, [p.feasible for p in pts]),
                    q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())
 
 
-def constraint_curves(scenario: Any, q_ini: Any, lambdas: Sequence[float], *,
-                      task_overrides: Mapping[str, Any] | None = None,
-                      rate_factor: float = RATE_FACTOR,
-                      torque_factor: float = TORQUE_FACTOR) -> ConstraintCurves:
+def problem_tracker(problem: Problem | Any, q_ini: Any) -> tuple[Problem, TrajectoryTracker]:
+    """The problem (a scenario: its default one) and its tracker from ``q_ini``.
+
+    ``q_ini``: joint angles (rad) or a named configuration of the scenario.
+    """
+    p = as_problem(problem)
+    sc = p.scenario()
+    return p, p.tracker(_q_ini(sc, q_ini))
+
+
+def constraint_curves(problem: Problem | Any, q_ini: Any, lambdas: Sequence[float], *,
+                      singular: SingularBounds = SINGULAR) -> ConstraintCurves:
     """Constraint curves of the task from ``q_ini`` over ``lambdas`` (Figures 10-11).
 
-    ``scenario``: a Scenario or its name; ``q_ini``: joint angles (rad) or a named configuration.
-    See :class:`ConstraintCurves` for the arrays (one entry per lambda).
+    ``problem``: a :class:`~ffsm_analysis.problem.Problem`, or a Scenario or its name (its
+    default problem); ``q_ini``: joint angles (rad) or a named configuration.  See
+    :class:`ConstraintCurves` for the arrays (one entry per lambda).
     """
-    sc = _scenario(scenario)
-    tracker = make_tracker(sc, _q_ini(sc, q_ini), task_overrides)
-    return curves_of_tracker(tracker, sc.payload, lambdas, rate_factor, torque_factor)
+    p, tracker = problem_tracker(problem, q_ini)
+    return curves_of_tracker(tracker, p.resolved()[0], lambdas, singular)
 
 
 
@@ -339,22 +338,20 @@ class InertiaScaledPayload:
         return pin.Inertia(m, self.com, self.inertia_matrix_of(lam))
 
 
-def inertia_sensitivity(scenario: Any, q_ini: Any, lam: float | None = None,
+def inertia_sensitivity(problem: Problem | Any, q_ini: Any, lam: float | None = None,
                         coefficients: Sequence[float] = DEFAULT_COEFFICIENTS, *,
-                        task_overrides: Mapping[str, Any] | None = None,
-                        rate_factor: float = RATE_FACTOR,
-                        torque_factor: float = TORQUE_FACTOR) -> SensitivityResult:
+                        singular: SingularBounds = SINGULAR) -> SensitivityResult:
     """phi_b_max and tau_max versus the inertia scale k at fixed mass (Figures 12-13).
 
     The payload mass is ``lam m_load`` (default ``lam``: the MLCC of the configuration) and its
-    inertia ``k diag(c(lam)) I_load`` for each ``k`` in ``coefficients``.
+    inertia ``k diag(c(lam)) I_load`` for each ``k`` in ``coefficients``.  ``problem`` as for
+    :func:`constraint_curves`.
     """
-    sc = _scenario(scenario)
-    tracker = make_tracker(sc, _q_ini(sc, q_ini), task_overrides)
-    rf, tf = _factor(rate_factor, 'rate_factor'), _factor(torque_factor, 'torque_factor')
+    p, tracker = problem_tracker(problem, q_ini)
+    payload, _, search = p.resolved()
     source = 'given'
     if lam is None:
-        lam, source = evaluate_mlcc(tracker, sc.payload, sc.search).lambda_max, 'mlcc'
+        lam, source = evaluate_mlcc(tracker, payload, search).lambda_max, 'mlcc'
     lam = float(lam)
     if not (math.isfinite(lam) and 0.0 <= lam <= 1.0):
         raise ValueError(f'lam: payload coefficient must be in [0, 1], got {lam}')
@@ -364,8 +361,8 @@ def inertia_sensitivity(scenario: Any, q_ini: Any, lam: float | None = None,
         raise ValueError('coefficients: expected a sequence of numbers') from exc
     if ks.ndim != 1 or ks.size == 0 or not np.all(np.isfinite(ks)) or np.any(ks < 0.0):
         raise ValueError('coefficients: expected a non-empty list of finite numbers >= 0')
-    pts = [run_point(tracker, InertiaScaledPayload(sc.payload, k), lam, rf, tf) for k in ks]
+    pts = [run_point(tracker, InertiaScaledPayload(payload, k), lam, singular) for k in ks]
     return _series(SensitivityResult, pts, np.full(ks.size, lam), tracker.limits,
                    coefficient=ks, lambda_value=lam, lambda_source=source,
-                   mass=float(sc.payload.mass_of(lam)),
+                   mass=float(payload.mass_of(lam)),
                    q_ini=np.asarray(tracker.task.q_ini, dtype=float).copy())

@@ -106,7 +106,7 @@ def describe_robot(scenario: Scenario, q: np.ndarray | None = None,
     if q is not None and len(q):
         q_used, name = _check_q(q, scenario, 'q'), ''
     else:
-        name = configuration or str(scenario.task_defaults.get('default_configuration', 'A'))
+        name = configuration or scenario.default_configuration
         try:
             q_used = scenario.configuration(name)
         except KeyError as exc:

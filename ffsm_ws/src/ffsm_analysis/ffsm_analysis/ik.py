@@ -23,6 +23,39 @@ class IkResult:
     message: str
 
 
+@dataclass(frozen=True)
+class IkSettings:
+    """Tolerance xi on ||dq|| and iteration cap N of the IK (Eqs. 22-23).
+
+    The one place for their defaults (a scenario's ``ik`` section, a request's empty fields).
+    """
+
+    tolerance: float = 1e-3
+    max_iterations: int = 100
+
+    def __post_init__(self) -> None:
+        tol = float(self.tolerance)
+        if not (math.isfinite(tol) and tol > 0.0):
+            raise ValueError(f'ik.tolerance: must be finite and > 0, got {self.tolerance!r}')
+        if isinstance(self.max_iterations, bool) or int(self.max_iterations) < 1:
+            raise ValueError(f'ik.max_iterations: must be an integer >= 1, got '
+                             f'{self.max_iterations!r}')
+        object.__setattr__(self, 'tolerance', tol)
+        object.__setattr__(self, 'max_iterations', int(self.max_iterations))
+
+    @classmethod
+    def from_dict(cls, section: dict | None) -> IkSettings:
+        """From a scenario's ``ik`` section (missing keys: the defaults; errors name the key)."""
+        d = dict(section or {})
+        return cls(d.get('tolerance', cls.tolerance),
+                   d.get('max_iterations', cls.max_iterations))
+
+    def over(self, tolerance: float = 0.0, max_iterations: int = 0) -> IkSettings:
+        """These settings with a request's fields where given (0: keep these)."""
+        return IkSettings(float(tolerance) or self.tolerance,
+                          int(max_iterations) or self.max_iterations)
+
+
 def wrap_to_limits(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
                    revolute: np.ndarray | None = None) -> np.ndarray | None:
     """Shift each angle by multiples of 2 pi into [q_min, q_max]; None if impossible.
@@ -44,7 +77,8 @@ def wrap_to_limits(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
 
 def solve_initial_configuration(system: FreeFloatingManipulator, target: pin.SE3,
                                 q_seed: np.ndarray, base: pin.SE3 | None = None,
-                                tolerance: float = 1e-3, max_iterations: int = 100,
+                                tolerance: float = IkSettings.tolerance,
+                                max_iterations: int = IkSettings.max_iterations,
                                 pose_tolerance: float = 1e-6) -> IkResult:
     """Newton-Raphson IK from seed q_r to the end-effector pose ``target`` (base held fixed).
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 import math
-import os
 import time
 from typing import Any, NamedTuple
 
@@ -38,8 +37,8 @@ import numpy as np
 from .capacity import evaluate_capacity
 from .ik import IkResult
 from .mlcc import MlccResult, evaluate_mlcc
-from .parallel import Executor, SerialExecutor, cached_scenario, scenario_key
-from .problem import Problem
+from .parallel import Executor, SerialExecutor
+from .problem import Problem, as_problem
 from .pso import PsoSettings, check_bounds, particle_swarm
 from .tracking import TrajectoryTracker
 
@@ -75,21 +74,20 @@ def lambda_of_fitness(f: float, minimize: bool) -> float:
     return -float(f) + 0.0 if math.isfinite(f) else math.nan
 
 
-def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | None = None
+def solve_seed(problem: Problem | Any, q_r: np.ndarray
                ) -> tuple[IkResult, TrajectoryTracker | None]:
-    """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini."""
-    return Problem.from_overrides(sc, task_overrides).solve_seed(q_r)
+    """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini.
+
+    ``problem``: a :class:`~ffsm_analysis.problem.Problem` (a scenario: its default problem).
+    """
+    return as_problem(problem).solve_seed(q_r)
 
 
-def evaluate_seed(problem: Problem | Any, minimize: bool, q_r: np.ndarray,
-                  task_overrides: Mapping[str, Any] | None = None) -> SeedEvaluation:
+def evaluate_seed(problem: Problem, minimize: bool, q_r: np.ndarray) -> SeedEvaluation:
     """Fitness of seed q_r on this process's copy of the problem's system (Section 4, Step 2).
 
-    Top-level and picklable, for process pools and dask workers.  ``problem`` is a
-    :class:`~ffsm_analysis.problem.Problem`, or a scenario name/source with ``task_overrides``.
+    Top-level and picklable, for process pools and dask workers.
     """
-    if not isinstance(problem, Problem):
-        problem = Problem.from_overrides(problem, task_overrides)
     ik, tracker = problem.solve_seed(q_r)
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
@@ -99,17 +97,12 @@ def evaluate_seed(problem: Problem | Any, minimize: bool, q_r: np.ndarray,
                           float(res.lambda_max), True, int(res.evaluations))
 
 
-@dataclass
+@dataclass(frozen=True)
 class SeedFitness:
-    """Picklable ``q_r -> SeedEvaluation`` bound to a problem (or scenario + overrides)."""
+    """Picklable ``q_r -> SeedEvaluation`` bound to a problem."""
 
-    problem: Any
+    problem: Problem
     minimize: bool = False
-    task_overrides: dict[str, Any] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.problem, Problem):
-            self.problem = Problem.from_overrides(self.problem, self.task_overrides)
 
     def __call__(self, q_r: np.ndarray) -> SeedEvaluation:
         return evaluate_seed(self.problem, self.minimize, q_r)
@@ -139,15 +132,16 @@ class OptimizationResult:
 
 
 def optimize_initial_configuration(
-        scenario_name_or_path: str | os.PathLike,
+        problem: Problem | Any,
         settings: PsoSettings | Mapping[str, Any] | None = None,
         executor: Executor | None = None, callback: ProgressCallback | None = None, *,
         minimize: bool = False, bounds: tuple[Sequence[float], Sequence[float]] | None = None,
-        task_overrides: Mapping[str, Any] | None = None, cache: bool = True,
+        cache: bool = True,
         cancel: Callable[[], bool] | None = None,
         breakdown: float | None = None) -> OptimizationResult:
     """Search the seed q_r whose IK configuration q_ini has the largest MLCC (Section 4).
 
+    ``problem``: a :class:`~ffsm_analysis.problem.Problem` (a scenario: its default problem).
     ``settings``: a :class:`PsoSettings`, or a mapping applied over the scenario's ``pso``
     section (None: that section as is).  ``bounds`` defaults to the joint limits
     [q_min, q_max].  ``executor.map`` evaluates each generation (default: serial); results do
@@ -160,8 +154,8 @@ def optimize_initial_configuration(
     (:func:`ffsm_analysis.capacity.evaluate_capacity`).
     """
     t0 = time.perf_counter()
-    key = scenario_key(scenario_name_or_path)
-    sc = cached_scenario(key)
+    problem = as_problem(problem)
+    sc = problem.scenario()
     if isinstance(settings, PsoSettings):
         st = settings.validated()
     else:
@@ -171,8 +165,7 @@ def optimize_initial_configuration(
     lo, hi = check_bounds(lo, hi)
     if lo.size != n:
         raise ValueError(f'bounds: expected {n} joint angles, got {lo.size}')
-    problem = Problem.from_overrides(key, task_overrides).validate()
-    fit = SeedFitness(problem, bool(minimize))
+    fit = SeedFitness(problem.validate(), bool(minimize))
     ex = executor or SerialExecutor()
 
     seen: dict[bytes, SeedEvaluation] = {}
@@ -225,4 +218,4 @@ def optimize_initial_configuration(
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
         generations_done=pr.generations_done, canceled=pr.canceled, minimize=bool(minimize),
         fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
-        settings=st, scenario=str(key))
+        settings=st, scenario=problem.label())

@@ -28,6 +28,7 @@ import time
 from typing import Any, NamedTuple
 
 from .constraints import ConstraintKind, index_name
+from .payload import check_coefficient
 
 
 @dataclass
@@ -280,6 +281,5 @@ def check_feasibility(tracker: Any, payload: Any, lam: float,
     ``lam`` >= 0 is the payload coefficient (> 1: beyond the nominal payload); ``cancel`` as
     for :meth:`TrajectoryTracker.simulate`.
     """
-    if not (math.isfinite(lam) and lam >= 0.0):
-        raise ValueError(f'lambda: payload coefficient must be finite and >= 0, got {lam}')
+    lam = check_coefficient(lam)
     return tracker.simulate(payload, lam, early_exit=False, cancel=cancel)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -14,6 +15,24 @@ TRIANGLE_TOLERANCE = 0.01
 
 class PayloadError(ModelError):
     """Non-physical payload specification; the message names the field."""
+
+
+def check_coefficient(lam: float, field: str = 'lambda', positive: bool = False) -> float:
+    """A payload coefficient lambda (Eq. 5's lambda m_load), checked: the one place.
+
+    Finite and >= 0 (> 0 with ``positive``); > 1 asks beyond the nominal payload.  Raises
+    :class:`PayloadError` naming ``field``.
+    """
+    try:
+        if isinstance(lam, bool):
+            raise TypeError(lam)
+        v = float(lam)
+    except (TypeError, ValueError) as exc:
+        raise PayloadError(f'{field}: expected a number, got {lam!r}') from exc
+    if not (math.isfinite(v) and (v > 0.0 if positive else v >= 0.0)):
+        raise PayloadError(f'{field}: payload coefficient must be finite and '
+                           f'{">" if positive else ">="} 0, got {v}')
+    return v
 
 
 @dataclass

@@ -1,77 +1,251 @@
-"""One analysis problem: the system's source and every task, payload, limit and search setting.
+"""One analysis problem: the system's source and every task, IK, payload, limit and search setting.
 
-A :class:`Problem` is what the initial-configuration optimization (Section 4) and the capacity
-sweeps (Section 5) hand to every worker: small and picklable (the system itself is rebuilt once
-per worker process and thread from ``source``, see :func:`ffsm_analysis.parallel.cached_scenario`).
-It is the single place where a mapping of overrides (``task_overrides``: TrackingTask fields,
-``ee_pose_ini`` as the IK target of Eq. 22, and the core objects ``payload``, ``limits``,
-``search``) is split, validated and resolved against the scenario's defaults.
+A :class:`Problem` is the currency of the core: the MLCC and feasibility trackers, the
+constraint curves and inertia sensitivity (Figures 10-13), the configuration sweeps (Section 5),
+the initial-configuration optimization (Section 4), the atlas and the trajectory optimization
+all take one.  It is frozen, typed and validated at construction (errors name the field), and
+small and picklable: workers receive it and rebuild the system once per process and thread from
+``source`` (:func:`ffsm_analysis.parallel.cached_scenario`).  ``None`` in any part means the
+scenario's default.
+
+Builders: :meth:`Problem.of` (typed parts), the node request layer
+(:mod:`ffsm_analysis.nodes.requests`) and, for the CLIs and YAML-like mappings,
+:meth:`Problem.from_overrides` (a flat mapping of TrackingTask fields, ``ee_pose_ini`` and the
+core objects ``payload``, ``limits``, ``search``, ``ik``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field, fields, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from .ik import IkResult, solve_initial_configuration
+from .attitude_control import BaseControl
+from .constraints import ConstraintLimits
+from .ik import IkResult, IkSettings, solve_initial_configuration
+from .mlcc import SearchSettings
 from .parallel import cached_scenario, scenario_key
+from .payload import Payload
 from .poses import pose_from_vector
-from .tracking import TrajectoryTracker
+from .tracking import TrackingMode, TrajectoryTracker
+from .trajectory import EeTrajectory
 
-CORE_KEYS = ('payload', 'limits', 'search')
-POSE_KEYS = ('ee_pose_ini', 'ee_pose_des', 'base_pose_ini')
+if TYPE_CHECKING:
+    from .config import Scenario
+    from .tracking import TrackingTask
+
+CORE_KEYS = ('payload', 'limits', 'search', 'ik')
+POSE_KEYS = ('ee_pose_des', 'base_pose_ini')
+_CORE_TYPES = {'payload': Payload, 'limits': ConstraintLimits, 'search': SearchSettings,
+               'ik': IkSettings}
 
 
-def _pose(value: Any) -> pin.SE3:
-    return value if hasattr(value, 'homogeneous') else pose_from_vector(value)
+class ProblemError(ValueError):
+    """A problem field is invalid; the message names it."""
 
 
-@dataclass
+def _pose(value: Any, name: str) -> pin.SE3:
+    if isinstance(value, pin.SE3):
+        return value
+    try:
+        return pose_from_vector(np.asarray(value, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f'{name}: expected a pin.SE3 or a pose vector [x, y, z, phi_1, '
+                           f'phi_2, phi_3], got {value!r}') from exc
+
+
+def _array(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f'{name}: expected numbers, got {value!r}') from exc
+    if a.shape != shape:
+        raise ProblemError(f'{name}: expected shape {shape}, got {a.shape}')
+    return a
+
+
+def _number(value: Any, name: str) -> float:
+    if isinstance(value, bool):
+        raise ProblemError(f'{name}: expected a number, got {value!r}')
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f'{name}: expected a number, got {value!r}') from exc
+
+
+@dataclass(frozen=True, eq=False)
+class TaskSpec:
+    """TrackingTask fields other than ``q_ini`` (SI units, radians); None: the scenario's.
+
+    ``straight_line``: the straight line to ``ee_pose_des`` even where the scenario's default
+    task is a waypoint trajectory (``ee_trajectory`` must then be None).  Types are normalized
+    here (poses may be given as pose vectors); the physical checks (positive times, gains,
+    a reachable path) are the tracker's, run once by :meth:`Problem.validate`.
+    """
+
+    ee_pose_des: pin.SE3 | None = None
+    base_pose_ini: pin.SE3 | None = None
+    total_time: float | None = None
+    accel_time: float | None = None
+    decel_time: float | None = None
+    dt: float | None = None
+    mode: TrackingMode | None = None
+    base_attitude_final: np.ndarray | None = None
+    feedback_gain: float | None = None
+    tracked: str | None = None
+    momentum: np.ndarray | None = None
+    ee_trajectory: EeTrajectory | None = None
+    redundancy: str | None = None
+    redundancy_gain: float | None = None
+    base_control: BaseControl | str | None = None
+    straight_line: bool = False
+
+    def __post_init__(self) -> None:
+        fix = {}
+        for name in POSE_KEYS:
+            if getattr(self, name) is not None:
+                fix[name] = _pose(getattr(self, name), f'task.{name}')
+        for name in ('total_time', 'accel_time', 'decel_time', 'dt', 'feedback_gain',
+                     'redundancy_gain'):
+            if getattr(self, name) is not None:
+                fix[name] = _number(getattr(self, name), f'task.{name}')
+        if self.mode is not None:
+            try:
+                fix['mode'] = TrackingMode(int(self.mode))
+            except (TypeError, ValueError) as exc:
+                raise ProblemError(f'task.mode: unknown tracking mode {self.mode!r} (expected '
+                                   f'{[int(m) for m in TrackingMode]})') from exc
+        if self.momentum is not None:
+            fix['momentum'] = _array(self.momentum, 'task.momentum', (6,))
+        if self.base_attitude_final is not None:
+            fix['base_attitude_final'] = _array(self.base_attitude_final,
+                                                'task.base_attitude_final', (3, 3))
+        for name, kind in (('tracked', str), ('redundancy', str),
+                           ('ee_trajectory', EeTrajectory), ('base_control', (BaseControl, str))):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise ProblemError(f'task.{name}: expected {getattr(kind, "__name__", kind)}, '
+                                   f'got {type(value).__name__}')
+        if self.straight_line and self.ee_trajectory is not None:
+            raise ProblemError('task.straight_line: exclusive with task.ee_trajectory')
+        for k, v in fix.items():
+            object.__setattr__(self, k, v)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The TrackingTask field names a spec may set."""
+        return tuple(f.name for f in fields(cls) if f.name != 'straight_line')
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> TaskSpec:
+        """From TrackingTask keyword fields (``ee_trajectory: None`` = the straight line)."""
+        kw = dict(values)
+        unknown = sorted(set(kw) - set(cls.names()))
+        if unknown:
+            raise ProblemError(f'task.{unknown[0]}: not a task field (known: '
+                               f'{", ".join(cls.names())})')
+        if 'ee_trajectory' in kw and kw['ee_trajectory'] is None:
+            kw['straight_line'] = True
+        return cls(**kw)
+
+    def kwargs(self) -> dict[str, Any]:
+        """The fields set, as ``Scenario.task`` keywords (the straight line as no trajectory)."""
+        out = {k: getattr(self, k) for k in self.names() if getattr(self, k) is not None}
+        if self.straight_line:
+            out['ee_trajectory'] = None
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class Problem:
-    """System source (scenario name/path, ScenarioSource, or an in-process Scenario) + settings.
+    """System source + task spec, IK target and settings, payload, limits, search settings.
 
-    ``task``: TrackingTask keyword fields other than ``q_ini`` (poses as pin.SE3);
-    ``ik_target``: x_e_ini of the IK (None: the scenario's); ``payload``/``limits``/``search``:
-    None means the scenario's.
+    ``source``: a scenario name/path or :class:`~ffsm_analysis.config.ScenarioSource`
+    (normalized to its cache key), or an in-process Scenario; ``ik_target``: x_e_ini of the IK
+    (Eq. 22; None: the first waypoint, else the scenario's).  Other parts None: the scenario's.
     """
 
     source: Any
-    task: dict[str, Any] = field(default_factory=dict)
+    task: TaskSpec = field(default_factory=TaskSpec)
     ik_target: pin.SE3 | None = None
-    payload: Any = None
-    limits: Any = None
-    search: Any = None
+    ik: IkSettings | None = None
+    payload: Payload | None = None
+    limits: ConstraintLimits | None = None
+    search: SearchSettings | None = None
+
+    def __post_init__(self) -> None:
+        if not hasattr(self.source, 'system'):
+            object.__setattr__(self, 'source', scenario_key(self.source))
+        if not isinstance(self.task, TaskSpec):
+            raise ProblemError(f'task: expected a TaskSpec, got {type(self.task).__name__}')
+        if self.ik_target is not None:
+            object.__setattr__(self, 'ik_target', _pose(self.ik_target, 'ee_pose_ini'))
+        for name, kind in _CORE_TYPES.items():
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise ProblemError(f'{name}: expected {kind.__name__}, got '
+                                   f'{type(value).__name__}')
+
+    # --- builders ------------------------------------------------------------------------------
+    @classmethod
+    def of(cls, source: Any, **parts: Any) -> Problem:
+        """A problem of ``source``; ``task`` may be a TaskSpec or a mapping of task fields."""
+        task = parts.pop('task', None)
+        if task is not None and not isinstance(task, TaskSpec):
+            task = TaskSpec.from_mapping(task)
+        return cls(source, task or TaskSpec(), **parts)
 
     @classmethod
     def from_overrides(cls, source: Any, overrides: Mapping[str, Any] | None = None) -> Problem:
-        """Split a ``task_overrides`` mapping (pose vectors allowed) into a problem."""
+        """Request-layer convenience: split one flat mapping (pose vectors allowed).
+
+        Keys: TrackingTask fields, ``ee_pose_ini`` (the IK target) and ``payload``, ``limits``,
+        ``search``, ``ik``; the inverse of :meth:`overrides`.
+        """
         o = dict(overrides or {})
         core = {k: o.pop(k, None) for k in CORE_KEYS}
-        for key in POSE_KEYS:
-            if key in o:
-                o[key] = _pose(o[key])
         target = o.pop('ee_pose_ini', None)
-        src = source if hasattr(source, 'system') else scenario_key(source)
-        return cls(src, o, target, **core)
+        return cls(source, TaskSpec.from_mapping(o), target, **core)
 
-    # --- resolution against the scenario ----------------------------------------------------
-    def scenario(self) -> Any:
+    def overrides(self) -> dict[str, Any]:
+        """The flat mapping of what this problem sets (stored with results; the atlas hash)."""
+        out = self.task.kwargs()
+        if self.ik_target is not None:
+            out['ee_pose_ini'] = self.ik_target
+        out.update({k: getattr(self, k) for k in CORE_KEYS if getattr(self, k) is not None})
+        return out
+
+    def with_task(self, **values: Any) -> Problem:
+        """This problem with some task fields replaced (``ee_trajectory=None``: straight line)."""
+        if 'ee_trajectory' in values and 'straight_line' not in values:
+            values['straight_line'] = values['ee_trajectory'] is None
+        return replace(self, task=replace(self.task, **values))
+
+    def label(self) -> str:
+        """The source as text (an in-process Scenario: its name), as results record it."""
+        return str(self.source.name if hasattr(self.source, 'system') else self.source)
+
+    # --- resolution against the scenario --------------------------------------------------------
+    def scenario(self) -> Scenario:
         """This thread's Scenario for ``source`` (the object itself when given in-process)."""
         return self.source if hasattr(self.source, 'system') else cached_scenario(self.source)
 
-    def resolved(self) -> tuple[Any, Any, Any]:
+    def resolved(self) -> tuple[Payload, ConstraintLimits, SearchSettings]:
         """Payload, limits and search settings in force."""
         sc = self.scenario()
         return (self.payload or sc.payload, self.limits or sc.limits, self.search or sc.search)
 
-    def trajectory(self) -> Any:
+    def ik_settings(self) -> IkSettings:
+        """IK tolerance and iteration cap in force."""
+        return self.ik or self.scenario().ik
+
+    def trajectory(self) -> EeTrajectory | None:
         """The waypoint trajectory in force (None: the straight line)."""
-        if 'ee_trajectory' in self.task:
-            return self.task['ee_trajectory']
+        if self.task.ee_trajectory is not None or self.task.straight_line:
+            return self.task.ee_trajectory
         return self.scenario().ee_trajectory
 
     def target(self) -> pin.SE3:
@@ -83,13 +257,17 @@ class Problem:
 
     def base_pose(self) -> pin.SE3:
         """Initial base pose x_b_ini."""
-        return self.task.get('base_pose_ini', self.scenario().base_pose_ini)
+        if self.task.base_pose_ini is not None:
+            return self.task.base_pose_ini
+        return self.scenario().base_pose_ini
+
+    def task_of(self, q_ini: np.ndarray) -> TrackingTask:
+        """The TrackingTask from ``q_ini`` (scenario defaults where the spec is None)."""
+        return self.scenario().task(np.asarray(q_ini, dtype=float), **self.task.kwargs())
 
     def tracker(self, q_ini: np.ndarray) -> TrajectoryTracker:
         """Tracker of the task from ``q_ini`` with the limits in force."""
-        sc = self.scenario()
-        return TrajectoryTracker(sc.system, sc.task(np.asarray(q_ini, dtype=float), **self.task),
-                                 self.resolved()[1])
+        return TrajectoryTracker(self.scenario().system, self.task_of(q_ini), self.resolved()[1])
 
     def validate(self) -> Problem:
         """Reject bad task fields here rather than in every worker (``ValueError``).
@@ -101,26 +279,28 @@ class Problem:
         traj = self.trajectory()
         if traj is not None:
             traj.validated().check_start(self.target(), 'the IK target (ee_pose_ini)')
-        try:
-            sc = self.scenario()
-            q = np.clip(np.zeros(sysm.n), sysm.q_min, sysm.q_max)
-            task = sc.task(q, **self.task)
-            if traj is not None:
-                start = sysm.ee_pose(sysm.configuration(q, task.base_pose_ini))
-                task.ee_trajectory = replace(traj, positions=traj.positions.copy(),
-                                             rotations=traj.rotations.copy())
-                task.ee_trajectory.positions[0] = start.translation
-                task.ee_trajectory.rotations[0] = start.rotation
-            TrajectoryTracker(sysm, task, self.resolved()[1])
-        except TypeError as exc:
-            raise ValueError(f'task_overrides: {exc}') from exc
+        q = np.clip(np.zeros(sysm.n), sysm.q_min, sysm.q_max)
+        task = self.task_of(q)
+        if traj is not None:
+            start = sysm.ee_pose(sysm.configuration(q, task.base_pose_ini))
+            task.ee_trajectory = replace(traj, positions=traj.positions.copy(),
+                                         rotations=traj.rotations.copy())
+            task.ee_trajectory.positions[0] = start.translation
+            task.ee_trajectory.rotations[0] = start.rotation
+        TrajectoryTracker(sysm, task, self.resolved()[1])
         return self
 
     def solve_seed(self, q_r: np.ndarray) -> tuple[IkResult, TrajectoryTracker | None]:
         """IK from seed q_r to x_e_ini (Eq. 22) and, on success, the tracker from q_ini."""
-        sc = self.scenario()
-        ik = solve_initial_configuration(
-            sc.system, self.target(), np.asarray(q_r, dtype=float), base=self.base_pose(),
-            tolerance=float(sc.ik.get('tolerance', 1e-3)),
-            max_iterations=int(sc.ik.get('max_iterations', 100)))
-        return ik, (self.tracker(ik.q) if ik.success else None)
+        ik = self.ik_settings()
+        res = solve_initial_configuration(
+            self.scenario().system, self.target(), np.asarray(q_r, dtype=float),
+            base=self.base_pose(), tolerance=ik.tolerance, max_iterations=ik.max_iterations)
+        return res, (self.tracker(res.q) if res.success else None)
+
+
+def as_problem(problem_or_scenario: Any) -> Problem:
+    """``problem_or_scenario`` itself when a Problem, else the scenario's default problem."""
+    if isinstance(problem_or_scenario, Problem):
+        return problem_or_scenario
+    return Problem(problem_or_scenario)

@@ -40,18 +40,14 @@ from .curves import (
     curves_of_tracker,
     inertia_sensitivity,
     lambda_grid,
-    make_tracker,
 )
 from .figures import plot_constraint_curves, plot_inertia_sensitivity
 from .intervals import (
     format_intervals,
 )
 from .mlcc import evaluate_mlcc
-from .parallel import (
-    cached_scenario,
-    make_executor,
-    scenario_key,
-)
+from .parallel import make_executor
+from .problem import Problem, ProblemError, TaskSpec
 from .results_io import write_curves_csv, write_json, write_sweep_outputs
 from .sweeps import configuration_sweep
 
@@ -139,16 +135,18 @@ def _named(sc: Any, names: Sequence[str], ap: argparse.ArgumentParser) -> None:
                  f'{sorted(sc.named_configurations)}')
 
 
-def _cmd_curves(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
+def _cmd_curves(a: argparse.Namespace, problem: Problem, out: Path,
                 ap: argparse.ArgumentParser) -> None:
+    sc = problem.scenario()
     _named(sc, a.configuration, ap)
+    payload, _, search = problem.resolved()
     lam = lambda_grid(a.lambda_points)
     curves: dict[str, ConstraintCurves] = {}
     summary: dict[str, dict[str, Any]] = {}
     for name in a.configuration:
-        tracker = make_tracker(sc, sc.configuration(name), ov)
-        m = evaluate_mlcc(tracker, sc.payload, sc.search)
-        c = curves_of_tracker(tracker, sc.payload, lam)
+        tracker = problem.tracker(sc.configuration(name))
+        m = evaluate_mlcc(tracker, payload, search)
+        c = curves_of_tracker(tracker, payload, lam)
         curves[name] = c
         summary[name] = {'lambda_max': m.lambda_max, 'competent': m.competent,
                          'binding': m.binding[0].name.lower(), 'intervals': c.intervals,
@@ -158,20 +156,18 @@ def _cmd_curves(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
               f'{c.status.count("singular")} singular of {lam.size} points')
     files = plot_constraint_curves(curves, out, 'curves')
     write_curves_csv(curves, out / 'curves.csv')
-    write_json({'scenario': sc.name, 'task_overrides': ov, 'summary': summary,
+    write_json({'scenario': sc.name, 'task_overrides': problem.overrides(), 'summary': summary,
                 'curves': curves}, out / 'curves.json')
     print('wrote', ', '.join(str(f) for f in files), out / 'curves.csv', out / 'curves.json')
 
 
-def _cmd_sweep(a: argparse.Namespace, ov: dict, out: Path) -> None:
+def _cmd_sweep(a: argparse.Namespace, problem: Problem, out: Path) -> None:
     lam = lambda_grid(a.lambda_points)
-    key = scenario_key(a.scenario)
-    with make_executor(a.workers, a.scheduler, scenario=key) as ex:
+    with make_executor(a.workers, a.scheduler, scenario=problem.source) as ex:
         print(f'{type(ex).__name__} with {ex.workers} worker(s); {a.configurations} '
               f'configurations, seed {a.seed}, {lam.size} lambda points', file=sys.stderr)
-        r = configuration_sweep(key, a.configurations, a.seed, lam, ex,
-                                None if a.quiet else TextProgress(), task_overrides=ov,
-                                cluster_gap=a.cluster_gap)
+        r = configuration_sweep(problem, a.configurations, a.seed, lam, ex,
+                                None if a.quiet else TextProgress(), cluster_gap=a.cluster_gap)
     lm = r.lambda_max
     print(f'configurations: {len(r.configurations)} solved, {r.ik_failures} IK failures, '
           f'{r.incompetent} incompetent; wall time {r.wall_time:.1f} s')
@@ -183,12 +179,13 @@ def _cmd_sweep(a: argparse.Namespace, ov: dict, out: Path) -> None:
     print(f'wrote {out}/sweep.json, sweep_curves.csv and figures')
 
 
-def _cmd_inertia(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
+def _cmd_inertia(a: argparse.Namespace, problem: Problem, out: Path,
                  ap: argparse.ArgumentParser) -> None:
+    sc = problem.scenario()
     _named(sc, a.configuration, ap)
     res: dict[str, SensitivityResult] = {}
     for name in a.configuration:
-        r = inertia_sensitivity(sc, name, a.lam, a.coefficients, task_overrides=ov)
+        r = inertia_sensitivity(problem, name, a.lam, a.coefficients)
         res[name] = r
         print(f'{name}: lambda {r.lambda_value:.4f} ({r.lambda_source}), mass '
               f'{r.mass:.5g} kg; tau_max {np.nanmin(r.tau_max):.4g}..'
@@ -197,7 +194,7 @@ def _cmd_inertia(a: argparse.Namespace, sc: Any, ov: dict, out: Path,
               f'{np.degrees(np.nanmax(r.phi_b_max)):.4g} deg; '
               f'{r.status.count("singular")} singular')
     files = plot_inertia_sensitivity(res, out, 'inertia')
-    write_json({'scenario': sc.name, 'task_overrides': ov, 'results': res},
+    write_json({'scenario': sc.name, 'task_overrides': problem.overrides(), 'results': res},
                out / 'inertia.json')
     print('wrote', ', '.join(str(f) for f in files), out / 'inertia.json')
 
@@ -207,19 +204,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     out = Path(a.output)
-    ov = {'dt': a.dt} if a.dt else {}
     try:
-        sc = cached_scenario(scenario_key(a.scenario))
+        problem = Problem(a.scenario, TaskSpec(dt=a.dt or None))
+        problem.scenario()
+    except ProblemError as exc:
+        ap.error(str(exc))
     except (FileNotFoundError, ValueError, KeyError, OSError) as exc:
         ap.error(f'--scenario: {exc}')
     try:
         out.mkdir(parents=True, exist_ok=True)
         if a.command == 'curves':
-            _cmd_curves(a, sc, ov, out, ap)
+            _cmd_curves(a, problem, out, ap)
         elif a.command == 'sweep':
-            _cmd_sweep(a, ov, out)
+            _cmd_sweep(a, problem, out)
         else:
-            _cmd_inertia(a, sc, ov, out, ap)
+            _cmd_inertia(a, problem, out, ap)
     except KeyboardInterrupt:
         print('ffsm_study: interrupted', file=sys.stderr)
         return 130

@@ -8,22 +8,20 @@ and the allowable payload range of the task (union of the feasible sets), in par
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 import dataclasses
 from dataclasses import dataclass, field
 import math
-import os
 import time
 from typing import Any
 
 import numpy as np
 
 from .curves import (
-    RATE_FACTOR,
-    TORQUE_FACTOR,
+    SINGULAR,
     ConstraintCurves,
     Progress,
-    _factor,
+    SingularBounds,
     check_lambdas,
     curves_of_tracker,
 )
@@ -39,10 +37,8 @@ from .parallel import (
     EvaluationCanceled,
     Executor,
     SerialExecutor,
-    cached_scenario,
-    scenario_key,
 )
-from .problem import Problem
+from .problem import Problem, as_problem
 from .serialization import jsonable
 
 
@@ -76,19 +72,14 @@ class ConfigurationRecord:
     curves: ConstraintCurves | None = None
 
 
-def evaluate_configuration(problem: Problem | Any, index: int, q_r: np.ndarray,
+def evaluate_configuration(problem: Problem, index: int, q_r: np.ndarray,
                            lambdas: Sequence[float],
-                           task_overrides: Mapping[str, Any] | None = None,
-                           rate_factor: float = RATE_FACTOR,
-                           torque_factor: float = TORQUE_FACTOR) -> ConfigurationRecord:
+                           singular: SingularBounds = SINGULAR) -> ConfigurationRecord:
     """IK from seed q_r, MLCC and constraint curves on this worker's copy of the system.
 
-    Top-level and picklable (process pools, dask workers); ``problem`` is a
-    :class:`~ffsm_analysis.problem.Problem` or a scenario name/source with ``task_overrides``.
-    ``feasible_set`` is left empty (the sweep fills it in).
+    Top-level and picklable (process pools, dask workers).  ``feasible_set`` is left empty (the
+    sweep fills it in).
     """
-    if not isinstance(problem, Problem):
-        problem = Problem.from_overrides(problem, task_overrides)
     ik, tracker = problem.solve_seed(q_r)
     q_r = np.asarray(q_r, dtype=float).copy()
     if tracker is None:
@@ -102,7 +93,7 @@ def evaluate_configuration(problem: Problem | Any, index: int, q_r: np.ndarray,
         binding=getattr(kind, 'name', str(kind)).lower(), binding_index=int(m.binding[1]),
         binding_time=float(m.binding[2]), mlcc_tau_max=float(m.tau_max),
         mlcc_phi_b_max=float(m.phi_b_max), mlcc_evaluations=int(m.evaluations),
-        curves=curves_of_tracker(tracker, payload, lambdas, rate_factor, torque_factor))
+        curves=curves_of_tracker(tracker, payload, lambdas, singular))
 
 
 @dataclass
@@ -111,14 +102,11 @@ class ConfigurationJob:
 
     problem: Problem
     lambdas: tuple[float, ...]
-    rate_factor: float = RATE_FACTOR
-    torque_factor: float = TORQUE_FACTOR
+    singular: SingularBounds = SINGULAR
 
     def __call__(self, item: tuple[int, np.ndarray]) -> ConfigurationRecord:
         index, q_r = item
-        return evaluate_configuration(self.problem, index, q_r, self.lambdas,
-                                      rate_factor=self.rate_factor,
-                                      torque_factor=self.torque_factor)
+        return evaluate_configuration(self.problem, index, q_r, self.lambdas, self.singular)
 
 
 @dataclass
@@ -140,7 +128,8 @@ class SweepResult:
     wall_time: float
     workers: int = 1
     incompetent: int = 0
-    task_overrides: dict[str, Any] = field(default_factory=dict)
+    # What the problem set (Problem.overrides()), stored under the JSON key 'task_overrides'.
+    problem_inputs: dict[str, Any] = field(default_factory=dict)
 
     @property
     def lambda_max(self) -> np.ndarray:
@@ -158,7 +147,7 @@ class SweepResult:
             'done': self.done, 'canceled': self.canceled, 'ik_failures': self.ik_failures,
             'failed_indices': self.failed_indices, 'incompetent': self.incompetent,
             'workers': self.workers, 'wall_time_s': self.wall_time,
-            'task_overrides': self.task_overrides, 'lambdas': self.lambdas,
+            'task_overrides': self.problem_inputs, 'lambdas': self.lambdas,
             'cluster_gap': self.cluster_gap, 'attainable': self.attainable,
             'allowable': self.allowable, 'configurations': confs})
 
@@ -182,15 +171,16 @@ def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
     return int(value)
 
 
-def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int, seed: int,
+def configuration_sweep(problem: Problem | Any, n_configurations: int, seed: int,
                         lambdas: Sequence[float], executor: Executor | None = None,
                         progress: Progress | None = None,
                         cancel: Callable[[], bool] | None = None, *,
-                        task_overrides: Mapping[str, Any] | None = None,
                         chunk_size: int | None = None, cluster_gap: float = 0.02,
-                        rate_factor: float = RATE_FACTOR,
-                        torque_factor: float = TORQUE_FACTOR) -> SweepResult:
+                        singular: SingularBounds = SINGULAR) -> SweepResult:
     """Load-carrying capacity over random initial configurations (Section 5.3).
+
+    ``problem``: a :class:`~ffsm_analysis.problem.Problem` (a scenario name/source: its default
+    problem); it goes to every worker, which rebuilds the system from its source.
 
     Seeds q_r are drawn uniformly in the joint limits (all up front, so results depend only on
     ``seed``); each one is solved by the IK to x_e_ini (failures counted and skipped), then its
@@ -203,22 +193,19 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     configuration and of these feasible sets.
     """
     t0 = time.perf_counter()
-    key = scenario_key(scenario_name)
+    problem = as_problem(problem)
     n = _positive_int(n_configurations, 'n_configurations')
     seed = _positive_int(seed, 'seed', 0)
     lam = check_lambdas(lambdas)
-    rf, tf = _factor(rate_factor, 'rate_factor'), _factor(torque_factor, 'torque_factor')
     if not (math.isfinite(float(cluster_gap)) and cluster_gap >= 0.0):
         raise ValueError(f'cluster_gap: must be finite and >= 0, got {cluster_gap!r}')
     ex = executor or SerialExecutor()
     workers = max(int(getattr(ex, 'workers', 1) or 1), 1)
     chunk = (1 if workers == 1 else 2 * workers) if chunk_size is None else \
         _positive_int(chunk_size, 'chunk_size')
-    sc = cached_scenario(key)
-    overrides = dict(task_overrides or {})
-    problem = Problem.from_overrides(key, overrides).validate()   # reject bad ones here
+    sc = problem.validate().scenario()              # reject a bad task here, not in workers
     seeds = random_seeds(n, seed, sc.system.q_min, sc.system.q_max)
-    job = ConfigurationJob(problem, tuple(float(x) for x in lam), rf, tf)
+    job = ConfigurationJob(problem, tuple(float(x) for x in lam), singular)
     items = [(i, seeds[i]) for i in range(n)]
     results: list[ConfigurationRecord] = []
     canceled = False
@@ -240,9 +227,9 @@ def configuration_sweep(scenario_name: str | os.PathLike, n_configurations: int,
     allowable = allowable_range([feasible_intervals(lam, masks.any(axis=0))]
                                 + [r.feasible_set for r in solved]) if solved else []
     return SweepResult(
-        scenario=str(key), seed=seed, n_requested=n, lambdas=lam, configurations=solved,
+        scenario=problem.label(), seed=seed, n_requested=n, lambdas=lam, configurations=solved,
         ik_failures=len(failed), failed_indices=failed,
         attainable=cluster_values(competent, cluster_gap), allowable=allowable,
         cluster_gap=float(cluster_gap), done=len(results), canceled=canceled,
         wall_time=time.perf_counter() - t0, workers=workers,
-        incompetent=len(solved) - len(competent), task_overrides=overrides)
+        incompetent=len(solved) - len(competent), problem_inputs=problem.overrides())

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from .constraints import ConstraintKind, Violation
+from .payload import PayloadError, check_coefficient
 from .tracking import TrackingMode, TrackingResult, TrackingTask, TrajectoryTracker
 from .trajectory import MAX_SAMPLES, EeTrajectory, TaskError
 
@@ -157,9 +158,10 @@ class TimeOptimalResult:
 
 
 def _check_inputs(task: TrackingTask, lam: float) -> None:
-    if isinstance(lam, bool) or not (isinstance(lam, (int, float, np.floating))
-                                     and math.isfinite(lam) and lam >= 0.0):
-        raise TaskError(f'payload_lambda: must be finite and >= 0, got {lam}')
+    try:
+        check_coefficient(lam, 'payload_lambda')
+    except PayloadError as exc:
+        raise TaskError(str(exc)) from exc
     if task.mode != TrackingMode.POSE:
         raise TaskError('task.mode: time-optimal timing supports pose tracking (mode 1) only '
                         '(mode 3 prescribes the base attitude in time)')

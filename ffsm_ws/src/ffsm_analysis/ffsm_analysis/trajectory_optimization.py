@@ -237,9 +237,7 @@ class CandidateFitness:
             system, task, limits = self.problem
             return TrajectoryTracker(system, dataclasses.replace(
                 task, q_ini=np.array(self.q_ini, dtype=float), ee_trajectory=trajectory), limits)
-        p = dataclasses.replace(self.problem, task={**self.problem.task,
-                                                    'ee_trajectory': trajectory})
-        return p.tracker(self.q_ini)
+        return self.problem.with_task(ee_trajectory=trajectory).tracker(self.q_ini)
 
     def __call__(self, x: np.ndarray) -> CandidateScore:
         traj = self.space.trajectory(x)

@@ -4,6 +4,9 @@
   layer; every core module must be listed there, so a new module is covered by the contract.
 * No import circle between the package's modules (direct imports, function-level and
   ``TYPE_CHECKING`` imports included, as grimp sees them).
+* The core's entry points take a :class:`~ffsm_analysis.problem.Problem`: no function, method or
+  dataclass of a core module has a ``task_overrides`` parameter (override mappings end at the
+  request layer).
 """
 
 import configparser
@@ -101,10 +104,9 @@ LONG_FUNCTIONS = {
     ('mounting.py', 'mount_urdf'): 82,
     ('mounting.py', 'write_scenario_skeleton'): 111,
     ('nodes/analysis_node.py', '__init__'): 86,
-    ('nodes/analysis_node.py', '_run_optimization'): 66,
-    ('nodes/conversions.py', 'task_fields_from_msg'): 71,
+    ('nodes/analysis_node.py', '_run_optimization'): 64,
     ('pso.py', 'particle_swarm'): 73,
-    ('sweeps.py', 'configuration_sweep'): 64,
+    ('sweeps.py', 'configuration_sweep'): 62,
     ('time_optimal.py', 'time_optimal_timing'): 73,
     ('tracking.py', 'check'): 64,
     ('tracking.py', 'simulate'): 134,
@@ -133,3 +135,47 @@ def test_no_function_grows_past_the_length_limit():
     assert not grown, f'listed long functions grew (now, listed): {grown}'
     stale = {k: v for k, v in LONG_FUNCTIONS.items() if lengths.get(k, 0) <= MAX_FUNCTION_LINES}
     assert not stale, f'no longer long or gone: remove them from LONG_FUNCTIONS: {stale}'
+
+
+def _core_callables(module):
+    """Functions, methods and classes defined in ``module`` (imported names excluded)."""
+    import inspect
+
+    for name, obj in vars(module).items():
+        if getattr(obj, '__module__', None) != module.__name__:
+            continue
+        if inspect.isfunction(obj):
+            yield name, obj
+        elif inspect.isclass(obj):
+            yield name, obj
+            for attr, member in vars(obj).items():
+                fn = member.__func__ if isinstance(member, (classmethod, staticmethod)) else member
+                if inspect.isfunction(fn):
+                    yield f'{name}.{attr}', fn
+
+
+def test_no_core_signature_takes_task_overrides():
+    """Issue #23, item 1: the Problem is the currency below the request layer."""
+    import importlib
+    import inspect
+
+    bad, seen = [], 0
+    for mod_name in sorted(_core_modules()):
+        module = importlib.import_module(mod_name)
+        for name, obj in _core_callables(module):
+            try:
+                params = inspect.signature(obj).parameters
+            except (TypeError, ValueError):
+                continue
+            seen += 1
+            if any('overrides' in p and p != 'overrides' or p == 'task_overrides'
+                   for p in params):
+                bad.append(f'{mod_name}.{name}{inspect.signature(obj)}')
+    assert seen > 300                     # the walk reaches the core's functions and methods
+    assert not bad, f'override mappings below the request layer: {bad}'
+    # The check sees a parameter where there is one.
+    assert 'task_overrides' in inspect.signature(_example_with_overrides).parameters
+
+
+def _example_with_overrides(problem, task_overrides=None):
+    return problem, task_overrides

@@ -33,6 +33,7 @@ from ffsm_analysis.atlas_cli import main as atlas_main
 from ffsm_analysis.config import load_scenario
 from ffsm_analysis.mlcc import evaluate_mlcc
 from ffsm_analysis.parallel import EvaluationCanceled, SerialExecutor
+from ffsm_analysis.problem import Problem
 from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'paper'
@@ -41,7 +42,8 @@ GRID = GoalGrid('box', (-1.0, -0.5, 0.0), (1.0, 0.5, 0.0), (2, 2, 1))
 
 
 def small_spec(**kw):
-    args = dict(scenario=SCEN, grid=GRID, configurations=('A', 'B'), task_overrides=FAST)
+    args = dict(problem=Problem.from_overrides(SCEN, kw.pop('overrides', FAST)), grid=GRID,
+                configurations=('A', 'B'))
     args.update(kw)
     return AtlasSpec(**args)
 
@@ -95,7 +97,7 @@ def test_bad_specs_are_refused_naming_the_field():
     with pytest.raises(AtlasError, match=r'orientations\[1\]'):
         small_spec(orientations=((0, 0, 0), (0, 1))).validated()
     with pytest.raises(AtlasError, match='ee_pose_des'):
-        small_spec(task_overrides={'ee_pose_des': [0, 0, 0, 0, 0, 0]}).validated()
+        small_spec(overrides={'ee_pose_des': [0, 0, 0, 0, 0, 0]}).validated()
     with pytest.raises(AtlasError, match="configurations: unknown 'Z'"):
         plan_atlas(small_spec(configurations=('A', 'Z')))
     with pytest.raises(AtlasError, match='cells: 8 cells exceed the bound 7'):
@@ -112,7 +114,7 @@ def test_cell_hashes_are_stable_and_change_with_exactly_their_inputs():
     first = [c.inputs_hash for c in more if c.orientation == 0]
     assert first == [c.inputs_hash for c in cells]
     # Another control period changes every cell; so does a q_ini one ulp away.
-    other = plan_atlas(small_spec(task_overrides={'dt': 0.25}))[2]
+    other = plan_atlas(small_spec(overrides={'dt': 0.25}))[2]
     assert not {c.inputs_hash for c in other} & {c.inputs_hash for c in cells}
     q = np.nextafter(np.array(confs[0].q_ini), 10.0)
     moved = atlas_cells(spec, [type(confs[0])('A', tuple(q))] + confs[1:])

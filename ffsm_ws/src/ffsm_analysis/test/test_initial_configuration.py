@@ -19,11 +19,13 @@ from ffsm_analysis.initial_configuration import (
     optimize_initial_configuration,
 )
 from ffsm_analysis.parallel import ProcessExecutor, cached_scenario
+from ffsm_analysis.problem import Problem
 from ffsm_analysis.pso import PsoSettings
 
 SCEN = 'variant_base_inertia'
 FAST = {'dt': 1.0}
 UNREACHABLE = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST}
+FAST_P = Problem.from_overrides(SCEN, FAST)
 TINY = PsoSettings(particles=4, generations=2, seed=1, inertia_weight=0.729)
 
 
@@ -35,7 +37,7 @@ def pool():
 
 @pytest.fixture(scope='module')
 def serial_tiny():
-    return optimize_initial_configuration(SCEN, TINY, task_overrides=FAST)
+    return optimize_initial_configuration(FAST_P, TINY)
 
 
 @pytest.fixture
@@ -61,20 +63,20 @@ def test_fitness_ranking():
 
 def test_evaluate_seed_matches_eq24():
     q = cached_scenario(SCEN).configuration('A')
-    e = evaluate_seed(SCEN, False, q, FAST)
+    e = evaluate_seed(FAST_P, False, q)
     assert e.ik_ok and e.mlcc_evaluations > 0 and 0 < e.lambda_max <= 1
     assert e.fitness == -e.lambda_max
-    m = SeedFitness(SCEN, True, FAST)(q)
+    m = SeedFitness(FAST_P, True)(q)
     assert m.fitness == e.lambda_max == m.lambda_max
 
 
 @pytest.mark.parametrize('minimize', [False, True])
 def test_unreachable_target_gives_worst_fitness(minimize):
     q = cached_scenario(SCEN).configuration('A')
-    e = evaluate_seed(SCEN, minimize, q, UNREACHABLE)
+    far = Problem.from_overrides(SCEN, UNREACHABLE)
+    e = evaluate_seed(far, minimize, q)
     assert not e.ik_ok and e.fitness == math.inf and e.mlcc_evaluations == 0
-    r = optimize_initial_configuration(SCEN, dict(particles=3, generations=2), minimize=minimize,
-                                       task_overrides=UNREACHABLE)
+    r = optimize_initial_configuration(far, dict(particles=3, generations=2), minimize=minimize)
     assert r.ik_failures == 6 and r.q_ini_best is None and r.mlcc is None
     assert math.isnan(r.lambda_best) and all(math.isnan(h) for h in r.history)
 
@@ -91,7 +93,7 @@ def test_serial_run(serial_tiny):
 
 
 def test_process_pool_identical_to_serial(serial_tiny, pool):
-    r = optimize_initial_configuration(SCEN, TINY, pool, task_overrides=FAST)
+    r = optimize_initial_configuration(FAST_P, TINY, pool)
     assert r.history == serial_tiny.history
     assert np.array_equal(r.q_r_best, serial_tiny.q_r_best)
     assert np.array_equal(r.q_ini_best, serial_tiny.q_ini_best)
@@ -109,7 +111,7 @@ def test_dask_identical_to_serial(serial_tiny):
             xs = [(-1) ** i * i for i in range(23)]            # 8 chunks of 2-3, in order
             assert ex.map(abs, xs) == list(range(23))
             assert ex.map(abs, [-5]) == [5] and ex.map(abs, []) == []
-            r = optimize_initial_configuration(SCEN, TINY, ex, task_overrides=FAST)
+            r = optimize_initial_configuration(FAST_P, TINY, ex)
     assert r.history == serial_tiny.history
     assert np.array_equal(r.q_r_best, serial_tiny.q_r_best)
 
@@ -121,8 +123,7 @@ def test_cancel_via_callback(pool):
         calls.append((gen, lam, evals))
         return True
 
-    r = optimize_initial_configuration(SCEN, dict(particles=4, generations=5), pool, cb,
-                                       task_overrides=FAST)
+    r = optimize_initial_configuration(FAST_P, dict(particles=4, generations=5), pool, cb)
     assert r.canceled and r.generations_done == 1 and r.evaluations == 4
     assert calls == [(1, r.history[0], 4)]
     assert r.lambda_best == r.history[0]
@@ -130,20 +131,20 @@ def test_cancel_via_callback(pool):
 
 def test_contrast_run_never_returns_ik_failure(weak_ik_scenario, pool):
     st = dict(particles=6, generations=3, seed=2)
-    r = optimize_initial_configuration(weak_ik_scenario, st, pool, minimize=True,
-                                       task_overrides=FAST)
+    weak = Problem.from_overrides(weak_ik_scenario, FAST)
+    r = optimize_initial_configuration(weak, st, pool, minimize=True)
     assert r.minimize and r.ik_failures > 0
     assert r.q_ini_best is not None and r.mlcc is not None and r.mlcc.competent
     assert r.fitness_best == r.lambda_best < INCOMPETENT_MINIMIZE
     assert all(b <= a for a, b in zip(r.history[1:], r.history[2:], strict=False))
-    mx = optimize_initial_configuration(weak_ik_scenario, st, pool, task_overrides=FAST)
+    mx = optimize_initial_configuration(weak, st, pool)
     assert mx.q_ini_best is not None and mx.lambda_best >= r.lambda_best
 
 
 def test_cache_skips_identical_seeds():
     # One particle, no velocity (c = 0, chi = 0): every generation re-visits the same seed.
     st = PsoSettings(particles=1, generations=3, c1=0.0, c2=0.0, inertia_weight=0.0)
-    r = optimize_initial_configuration(SCEN, st, task_overrides=FAST)
+    r = optimize_initial_configuration(FAST_P, st)
     assert r.cache_hits == 2 and r.evaluations == 3
     assert len(set(r.history)) == 1
 
@@ -152,11 +153,12 @@ def test_cache_skips_identical_seeds():
     (dict(settings={'particles': 0}), 'pso.particles'),
     (dict(bounds=([0.0] * 6, [1.0] * 6)), 'bounds'),
     (dict(bounds=([1.0] * 7, [0.0] * 7)), 'bounds'),
-    (dict(task_overrides={'duration': 3.0}), 'task_overrides'),
-    (dict(task_overrides={'total_time': -1.0}), 'task.total_time')])
+    (dict(overrides={'duration': 3.0}), 'task.duration'),
+    (dict(overrides={'total_time': -1.0}), 'task.total_time')])
 def test_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        optimize_initial_configuration(SCEN, **kwargs)
+        problem = Problem.from_overrides(SCEN, kwargs.pop('overrides', None))
+        optimize_initial_configuration(problem, **kwargs)
 
 
 def test_scenario_cache_is_per_thread():

@@ -11,6 +11,7 @@ import pytest
 from ros_graph import Rejected, ros_graph, run_action
 
 from ffsm_analysis.atlas import AtlasSpec, GoalGrid, read_atlas, run_atlas, same_cells
+from ffsm_analysis.problem import Problem
 from ffsm_msgs.action import ComputeAtlas
 
 SCENARIO = 'paper'
@@ -37,8 +38,9 @@ def _goal(name, dt_s=0.5, points=(2, 2, 1), **kw):
 
 
 def _core(tmp_path, dt, points=(2, 2, 1)):
-    spec = AtlasSpec(SCENARIO, GoalGrid('box', (-1.0, -0.5, 0.0), (1.0, 0.5, 0.0), points),
-                     configurations=('A', 'B'), task_overrides={'dt': dt})
+    spec = AtlasSpec(Problem.from_overrides(SCENARIO, {'dt': dt}),
+                     GoalGrid('box', (-1.0, -0.5, 0.0), (1.0, 0.5, 0.0), points),
+                     configurations=('A', 'B'))
     run_atlas(spec, tmp_path / 'core', chunk_size=4)
     return read_atlas(tmp_path / 'core')
 

@@ -17,6 +17,7 @@ from ffsm_analysis.config import load_scenario
 from ffsm_analysis.curves import run_point
 from ffsm_analysis.intervals import contains
 from ffsm_analysis.nodes.conversions import UNBOUNDED_MARGIN, margins_to_msg, sweep_to_result
+from ffsm_analysis.problem import Problem
 from ffsm_analysis.sweeps import configuration_sweep
 from ffsm_analysis.tracking import TrajectoryTracker
 from ffsm_msgs.action import AnalyzeCapacity
@@ -87,8 +88,8 @@ def test_family_without_a_finite_limit_is_not_at_the_boundary(sc):
 
 
 def test_sweep_to_analyze_capacity_result():
-    r = configuration_sweep('variant_base_inertia', 12, 1, [0.0, 0.5, 1.0],
-                            task_overrides={'dt': 0.5})
+    r = configuration_sweep(Problem.from_overrides('variant_base_inertia', {'dt': 0.5}), 12, 1,
+                            [0.0, 0.5, 1.0])
     assert len(r.configurations) == 12 and r.attainable and 0 < r.incompetent < 12
     out = sweep_to_result(r, AnalyzeCapacity.Result())
     assert isinstance(out, AnalyzeCapacity.Result) and out.configurations_done == 12
@@ -97,8 +98,8 @@ def test_sweep_to_analyze_capacity_result():
     for c, lam in zip(r.configurations, out.lambda_max, strict=True):
         assert (lam > 0.0) == c.competent and (not c.competent or contains(r.attainable, lam))
     far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], 'dt': 0.5}
-    f = sweep_to_result(configuration_sweep('variant_base_inertia', 2, 1, [0.0, 0.5],
-                                            task_overrides=far), AnalyzeCapacity.Result())
+    f = sweep_to_result(configuration_sweep(Problem.from_overrides('variant_base_inertia', far),
+                                            2, 1, [0.0, 0.5]), AnalyzeCapacity.Result())
     assert f.configurations_done == 2 and list(f.lambda_max) == [] and list(f.interval_lower) == []
 
 

@@ -24,6 +24,7 @@ from ffsm_analysis.curves import (
     PeakCurves,
     PeakValues,
     SensitivityResult,
+    SingularBounds,
     classify_run,
     constraint_curves,
     inertia_sensitivity,
@@ -41,6 +42,7 @@ from ffsm_analysis.intervals import contains
 from ffsm_analysis.mlcc import evaluate_mlcc
 from ffsm_analysis.parallel import ProcessExecutor
 from ffsm_analysis.payload import Payload
+from ffsm_analysis.problem import Problem
 from ffsm_analysis.results_io import jsonable, write_sweep_outputs
 from ffsm_analysis.study import main
 from ffsm_analysis.sweeps import (
@@ -53,6 +55,11 @@ from ffsm_analysis.tracking import TrajectoryTracker
 
 SCEN = 'variant_base_inertia'
 FAST = {'dt': 0.5}
+
+
+def fast(source, overrides=FAST):
+    """The problem of ``source`` with the test's shortened control period."""
+    return Problem.from_overrides(source, overrides)
 SWEEP_LAMBDAS = np.linspace(0.0, 1.0, 6)
 N_SWEEP = 12
 PNG = b'\x89PNG\r\n\x1a\n'
@@ -103,7 +110,7 @@ def curves_ab(variant):
 @pytest.fixture(scope='module')
 def sweep_serial():
     calls = []
-    r = configuration_sweep(SCEN, N_SWEEP, 1, SWEEP_LAMBDAS, task_overrides=FAST,
+    r = configuration_sweep(fast(SCEN), N_SWEEP, 1, SWEEP_LAMBDAS,
                             progress=lambda d, t, e: calls.append((d, t, e)))
     return r, calls
 
@@ -175,10 +182,12 @@ def test_curves_validation(variant):
         constraint_curves(variant, 'A', [0.2, 0.1])
     with pytest.raises(ValueError, match='lambdas'):
         constraint_curves(variant, 'A', [0.0, 1.5])
-    with pytest.raises(ValueError, match='task_overrides'):
-        constraint_curves(variant, 'A', [0.0], task_overrides={'bogus': 1})
+    with pytest.raises(ValueError, match='task.bogus'):
+        constraint_curves(fast(variant, {'bogus': 1}), 'A', [0.0])
     with pytest.raises(ValueError, match='rate_factor'):
-        constraint_curves(variant, 'A', [0.0], rate_factor=0.5)
+        constraint_curves(variant, 'A', [0.0], singular=SingularBounds(rate_factor=0.5))
+    with pytest.raises(ValueError, match='torque_factor'):
+        SingularBounds(torque_factor=math.nan)
     with pytest.raises(ValueError, match='lambda_points'):
         lambda_grid(1)
 
@@ -195,7 +204,7 @@ def test_sweep_matches_independent_evaluation(variant, sweep_serial):
     assert 0 < len(competent) < N_SWEEP and r.incompetent == N_SWEEP - len(competent)
     for c in (r.configurations[0], competent[0]):
         assert np.array_equal(c.q_r, seeds[c.index])
-        ik, tr = solve_seed(variant, seeds[c.index], FAST)
+        ik, tr = solve_seed(fast(variant), seeds[c.index])
         assert np.allclose(ik.q, c.q_ini)
         m = evaluate_mlcc(tr, variant.payload, variant.search)
         assert (m.lambda_max, m.competent) == (c.lambda_max, c.competent)
@@ -220,8 +229,7 @@ def test_sweep_matches_independent_evaluation(variant, sweep_serial):
 def test_sweep_serial_equals_process_pool(sweep_serial):
     r, _ = sweep_serial
     with ProcessExecutor(2, scenario=SCEN) as ex:
-        p = configuration_sweep(SCEN, N_SWEEP, 1, SWEEP_LAMBDAS, ex, task_overrides=FAST,
-                                chunk_size=5)
+        p = configuration_sweep(fast(SCEN), N_SWEEP, 1, SWEEP_LAMBDAS, ex, chunk_size=5)
     assert p.workers == 2
     assert p.attainable == r.attainable and p.allowable == r.allowable
     for a, b in zip(r.configurations, p.configurations, strict=True):
@@ -265,10 +273,10 @@ def test_sweep_json_and_csv_keep_their_keys(sweep_serial, tmp_path):
 def test_results_round_trip_through_pickle(sweep_serial, curves_ab, variant):
     """Process pools and dask workers send the records back pickled."""
     r, _ = sweep_serial
-    inert = inertia_sensitivity(variant, 'A', 0.2, [0.5, 1.0], task_overrides=FAST)
+    inert = inertia_sensitivity(fast(variant), 'A', 0.2, [0.5, 1.0])
     point = run_point(tracker(variant, variant.configuration('A'), **FAST), variant.payload, 0.1)
-    far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST}
-    failed = evaluate_configuration(SCEN, 7, np.zeros(variant.system.n), [0.0, 0.5], far)
+    far = fast(SCEN, {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST})
+    failed = evaluate_configuration(far, 7, np.zeros(variant.system.n), [0.0, 0.5])
     assert not failed.ik_ok and failed.curves is None and failed.q_ini is None
     assert failed.index == 7 and failed.ik_message and not failed.competent
     objs = {ConfigurationRecord: [r.configurations[0], r.configurations[11], failed],
@@ -301,22 +309,22 @@ def test_curve_point_reports_no_values_at_singular_points(paper):
 def test_sweep_cancel_ik_failures_and_validation():
     # cancel() is polled before every configuration: the third poll stops the sweep after two.
     polls = itertools.chain([False, False], itertools.repeat(True))
-    r = configuration_sweep(SCEN, 5, 2, [0.0, 0.5], task_overrides=FAST, chunk_size=3,
+    r = configuration_sweep(fast(SCEN), 5, 2, [0.0, 0.5], chunk_size=3,
                             cancel=lambda: next(polls))
     assert r.canceled and r.done == 0 and r.configurations == []   # the 3-chunk is discarded
     polls = itertools.chain([False, False], itertools.repeat(True))
-    r = configuration_sweep(SCEN, 5, 2, [0.0, 0.5], task_overrides=FAST, chunk_size=2,
+    r = configuration_sweep(fast(SCEN), 5, 2, [0.0, 0.5], chunk_size=2,
                             cancel=lambda: next(polls))
     assert r.canceled and r.done == 2 and len(r.configurations) == 2
-    far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST}
-    f = configuration_sweep(SCEN, 3, 1, [0.0, 0.5], task_overrides=far)
+    far = fast(SCEN, {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], **FAST})
+    f = configuration_sweep(far, 3, 1, [0.0, 0.5])
     assert f.ik_failures == 3 and f.failed_indices == [0, 1, 2]
     assert f.configurations == [] and f.attainable == [] and f.allowable == []
     for kw, name in [(dict(n_configurations=0), 'n_configurations'),
                      (dict(seed=-1), 'seed'), (dict(lambdas=[]), 'lambdas'),
-                     (dict(task_overrides={'bogus': 1}), 'task_overrides'),
+                     (dict(problem=fast(SCEN, {'total_time': -1.0})), 'task.total_time'),
                      (dict(chunk_size=0), 'chunk_size'), (dict(cluster_gap=-1), 'cluster_gap')]:
-        args = dict(scenario_name=SCEN, n_configurations=2, seed=1, lambdas=[0.0])
+        args = dict(problem=SCEN, n_configurations=2, seed=1, lambdas=[0.0])
         args.update(kw)
         with pytest.raises(ValueError, match=name):
             configuration_sweep(**args)
@@ -325,7 +333,7 @@ def test_sweep_cancel_ik_failures_and_validation():
 def test_inertia_sensitivity_against_explicit_payloads(variant):
     q_a = variant.configuration('A')
     ks = [0.05, 0.5, 1.0]
-    r = inertia_sensitivity(variant, 'A', None, ks, task_overrides=FAST)
+    r = inertia_sensitivity(fast(variant), 'A', None, ks)
     tr = tracker(variant, q_a, **FAST)
     lam = evaluate_mlcc(tr, variant.payload, variant.search).lambda_max
     assert r.lambda_source == 'mlcc' and r.lambda_value == lam
@@ -360,7 +368,7 @@ def test_figures(tmp_path, curves_ab, variant, paper):
     curves['paper A'] = constraint_curves(paper, 'A', curves['A'].lambdas)   # singular marks
     files = plot_constraint_curves(curves, tmp_path, 'c')
     files += plot_constraint_curves(curves, tmp_path, 'u', shade='union')
-    inert = {'A': inertia_sensitivity(variant, 'A', 0.2, [0.1, 0.5, 1.0], task_overrides=FAST)}
+    inert = {'A': inertia_sensitivity(fast(variant), 'A', 0.2, [0.1, 0.5, 1.0])}
     files += plot_inertia_sensitivity(inert, tmp_path)
     files.append(plot_pso_history({'max': [0.1, 0.2, 0.2, 0.3], 'min': [0.5, 0.4, 0.4, 0.3]},
                                   tmp_path / 'pso.png'))

@@ -206,7 +206,7 @@ def test_process_pool_gives_the_serial_result(case_b):
     sc, q, task, space = case_b
     small = dataclasses.replace(space, harmonics=1)
     fields = {f.name: getattr(task, f.name) for f in dataclasses.fields(task) if f.name != 'q_ini'}
-    problem = dataclasses.replace(Problem.from_overrides('variant_base_inertia'), task=fields)
+    problem = Problem.of('variant_base_inertia', task=fields)
     st = topt.TrajectorySearch(budget=9, seed=4, population=4)
     serial = topt.optimize_trajectory(problem, q, small, sc.payload, sc.search, st)
     with ProcessExecutor(2, scenario='variant_base_inertia') as ex:

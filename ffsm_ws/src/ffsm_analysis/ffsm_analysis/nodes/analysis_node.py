@@ -98,6 +98,7 @@ from . import (
     spin,
 )
 from . import conversions as cv
+from . import requests as rq
 from . import trajectory_goal as tg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -258,18 +259,20 @@ class AnalysisNode(Node):
         """The wall-clock deadline of one service request (``max_service_seconds``)."""
         return Deadline(self.bounds.max_service_seconds, 'max_service_seconds', self._stopping)
 
-    def _job_effort(self, overrides: dict[str, Any], per_item_runs: int, items: int,
+    def _job_effort(self, problem: Problem, per_item_runs: int, items: int,
                     what: str) -> None:
-        """Refuse an optimization/sweep whose predicted CPU time exceeds ``max_job_seconds``."""
-        fields = {k: overrides.get(k) for k in ('mode', 'feedback_gain', 'momentum',
-                                                 'redundancy')}
-        path = kernel.cost_path(int(fields['mode'] or 1), float(fields['feedback_gain'] or 0.0),
-                                fields['momentum'], fields['redundancy'] or 'min_norm',
-                                overrides['limits'],
-                                getattr(overrides.get('base_control'), 'mode', 'free_floating'))
-        traj = overrides.get('ee_trajectory')
-        duration = traj.duration if traj is not None else overrides['total_time']
-        samples = int(round(duration / overrides['dt'])) + 1
+        """Refuse an optimization/sweep whose predicted CPU time exceeds ``max_job_seconds``.
+
+        ``problem``: from :func:`~ffsm_analysis.nodes.requests.job_problem` (every task field
+        resolved).
+        """
+        t = problem.task
+        path = kernel.cost_path(int(t.mode or 1), float(t.feedback_gain or 0.0), t.momentum,
+                                t.redundancy or 'min_norm', problem.limits,
+                                getattr(t.base_control, 'mode', 'free_floating'))
+        duration = (t.ee_trajectory.duration if t.ee_trajectory is not None
+                    else float(t.total_time))
+        samples = int(round(duration / float(t.dt))) + 1
         self.bounds.effort(per_item_runs * items, samples, path, what, 'max_job_seconds')
 
     def _canceled(self, goal_handle: Any = None) -> bool:
@@ -280,10 +283,7 @@ class AnalysisNode(Node):
     def _problem(self, request: Any) -> tuple[Any, Any, TrajectoryTracker]:
         """Task, payload and tracker of a request (node defaults for empty fields)."""
         sc = self.compute_scenario
-        limits = cv.require_bounded(cv.limits_from_msgs(request.limits, sc),
-                                    sc.system.joint_names)
-        task = cv.task_from_msg(request.task, sc, self.bounds, limits)
-        payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
+        task, payload, limits = rq.service_task(request, sc, self.bounds)
         return task, payload, TrajectoryTracker(sc.system, task, limits)
 
     def _bisection_runs(self, lo: float, hi: float, dt: float, lo_field: str,
@@ -302,7 +302,7 @@ class AnalysisNode(Node):
         sc = self.compute_scenario
         t0 = time.perf_counter()
         task, payload, tracker = self._problem(request)
-        search = cv.search_from_msgs(request.search, sc, self.bounds)
+        search = rq.search_from_msgs(request.search, sc, self.bounds)
         payload.check_up_to(search.lambda_upper)
         self.bounds.effort(capacity_runs(search.initial_step, search.max_refinements,
                                          search.lambda_upper, len(tracker.families)),
@@ -335,16 +335,16 @@ class AnalysisNode(Node):
         sc = self.compute_scenario
         response.warnings = list(sc.warnings)     # on the error path too
         task, payload, tracker = self._problem(request)
-        search = cv.search_from_msgs(request.search, sc, self.bounds)
+        search = rq.search_from_msgs(request.search, sc, self.bounds)
         payload.check_up_to(search.lambda_upper)
-        durations = cv.durations_from_msg(request.durations, task.dt, self.bounds)
+        durations = rq.durations_from_msg(request.durations, task.dt, self.bounds)
         per_run = capacity_runs(search.initial_step, search.max_refinements,
                                 search.lambda_upper, len(tracker.families))
         runs = sum(per_run * (int(round(d / task.dt)) + 1) for d in durations)
         lam = float(request.payload_lambda)
         lo, hi = float(request.min_duration), float(request.max_duration)
         if lam:
-            cv.payload_coefficient(lam, payload, self.bounds, positive=True)
+            rq.payload_coefficient(lam, payload, self.bounds, positive=True)
             runs += self._bisection_runs(lo, hi, task.dt, 'min_duration', 'max_duration')
         self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
                            'capacity_vs_duration', 'max_service_seconds')
@@ -381,8 +381,8 @@ class AnalysisNode(Node):
         sc = self.compute_scenario
         response.warnings = list(sc.warnings)     # on the error path too
         task, payload, tracker = self._problem(request)
-        lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
-        settings = cv.time_optimal_settings(request, tracker.path.samples, self.bounds)
+        lam = rq.payload_coefficient(request.payload_lambda, payload, self.bounds)
+        settings = rq.time_optimal_settings(request, tracker.path.samples, self.bounds)
         lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
         runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
         if lo or hi:
@@ -429,17 +429,7 @@ class AnalysisNode(Node):
                            ) -> CheckPayloadFeasibility.Response:
         sc = self.compute_scenario
         _, payload, tracker = self._problem(request)
-        if not np.isfinite(request.payload_mass) or request.payload_mass < 0.0:
-            raise cv.RequestError('payload_mass: must be finite and >= 0 kg')
-        if request.payload_mass > 0.0:
-            if payload.mass <= 0.0:
-                raise cv.RequestError('payload_mass: the nominal payload mass is zero')
-            lam = cv.payload_coefficient(
-                request.payload_mass / payload.mass, payload, self.bounds,
-                f'payload_mass: {request.payload_mass:g} kg / nominal {payload.mass:g} kg '
-                '= lambda')
-        else:
-            lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
+        lam = rq.feasibility_lambda(request, payload, self.bounds)
         self.bounds.effort(1, tracker.path.samples, kernel.tracker_cost_path(tracker),
                            'check_payload_feasibility', 'max_service_seconds')
         deadline = self._deadline()
@@ -456,22 +446,9 @@ class AnalysisNode(Node):
                   response: SolveInitialConfiguration.Response
                   ) -> SolveInitialConfiguration.Response:
         sc = self.ik_scenario
-        bp = cv._optional(request.base_pose, 'base_pose')
-        base = cv.pose_to_se3(bp, 'base_pose') if bp else sc.base_pose_ini
-        ep = cv._optional(request.ee_pose, 'ee_pose')
-        target = cv.pose_to_se3(ep, 'ee_pose') if ep else sc.ee_pose_ini
-        seed = (cv.check_joint_values(cv._finite_list(request.q_seed, 'q_seed', sc.system.n),
-                                      sc.system.q_min, sc.system.q_max, 'q_seed',
-                                      sc.system.joint_names)
-                if len(request.q_seed)
-                else sc.configuration(sc.task_defaults.get('default_configuration', 'A')))
-        tol = request.tolerance or float(sc.ik.get('tolerance', 1e-3))
-        if not (np.isfinite(tol) and tol > 0):
-            raise cv.RequestError('tolerance: must be > 0')
-        self.bounds.floor(tol, 'tolerance', 'min_ik_tolerance')
-        iters = int(request.max_iterations or sc.ik.get('max_iterations', 100))
-        self.bounds.count(iters, 'max_iterations', 'max_ik_iterations')
-        res = solve_initial_configuration(sc.system, target, seed, base, tol, iters)
+        target, seed, base, ik = rq.ik_request(request, sc, self.bounds)
+        res = solve_initial_configuration(sc.system, target, seed, base, ik.tolerance,
+                                          ik.max_iterations)
         response.success = bool(res.success)
         response.q_ini = res.q.tolist() if res.success else []
         response.iterations = int(res.iterations)
@@ -485,7 +462,7 @@ class AnalysisNode(Node):
     def _describe(self, request: DescribeRobot.Request,
                   response: DescribeRobot.Response) -> DescribeRobot.Response:
         sc = self.ik_scenario
-        cv.describe_to_response(describe_robot(sc, **cv.describe_request(request, sc)),
+        cv.describe_to_response(describe_robot(sc, **rq.describe_request(request, sc)),
                                 response)
         return response
 
@@ -519,20 +496,20 @@ class AnalysisNode(Node):
     def _check_optimize(self, request: Any) -> tuple:
         """Parse and price an optimization request (raises naming the field)."""
         sc = self.compute_scenario
-        overrides = cv.job_overrides(request, sc, self.bounds)
-        settings, bounds, workers = cv.pso_from_msgs(request.pso, sc, self.bounds)
+        problem = rq.job_problem(request, self.source, sc, self.bounds)
+        settings, bounds, workers = rq.pso_from_msgs(request.pso, sc, self.bounds)
         total = int(settings.get('generations', sc.pso.get('generations', 100)))
         swarm = int(settings.get('particles', sc.pso.get('particles', 100)))
-        st = overrides['search']
-        self._job_effort(overrides, search_runs(st.initial_step, st.max_refinements,
+        st = problem.search
+        self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
                                                 st.lambda_upper), swarm * total,
                          'optimize_initial_configuration')
-        return overrides, settings, bounds, workers, total
+        return problem, settings, bounds, workers, total
 
     def _check_sweep(self, goal: Any) -> tuple:
         """Parse and price a sweep goal (raises naming the field); no folder is created."""
         sc = self.compute_scenario
-        overrides = cv.job_overrides(goal, sc, self.bounds)
+        problem = rq.job_problem(goal, self.source, sc, self.bounds)
         n = self.bounds.count(int(goal.configurations) or 20, 'configurations',
                               'max_configurations')
         points = self.bounds.count(int(goal.lambda_grid_points) or 51, 'lambda_grid_points',
@@ -540,11 +517,11 @@ class AnalysisNode(Node):
         if points < 2:
             raise cv.RequestError('lambda_grid_points: need at least 2 points')
         output_target(self.output_root, str(goal.output_dir), 'output_dir', create=False)
-        st = overrides['search']
-        self._job_effort(overrides, search_runs(st.initial_step, st.max_refinements,
-                                                st.lambda_upper) + points, n,
+        st = problem.search
+        self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
+                                              st.lambda_upper) + points, n,
                          'analyze_capacity')
-        return overrides, n, points
+        return problem, n, points
 
     def _optimize_service(self, request: OptimizeInitialConfiguration.Request,
                           response: OptimizeInitialConfiguration.Response
@@ -590,7 +567,7 @@ class AnalysisNode(Node):
                 error_msg='an initial-configuration optimization is already running')
         try:
             sc = self.compute_scenario
-            overrides, settings, bounds, workers, total = self._check_optimize(request)
+            problem, settings, bounds, workers, total = self._check_optimize(request)
             workers = workers or self.bounds.max_workers
             minimize = settings.pop('minimize', False)
             scenario = self.source
@@ -605,8 +582,8 @@ class AnalysisNode(Node):
             executor = make_executor(workers, self.dask_address, scenario=scenario)
             try:
                 res = optimize_initial_configuration(
-                    scenario, settings, executor, progress, minimize=minimize, bounds=bounds,
-                    task_overrides=overrides, cancel=canceled, breakdown=self.near_singular)
+                    problem, settings, executor, progress, minimize=minimize, bounds=bounds,
+                    cancel=canceled, breakdown=self.near_singular)
             finally:
                 # A canceled (or timed-out) job's workers are terminated, not waited for.
                 executor.close(terminate=canceled())
@@ -628,11 +605,9 @@ class AnalysisNode(Node):
                 out.error_msg = ('task.ee_pose_ini: no particle reached x_e_ini by inverse '
                                  f'kinematics ({res.ik_failures} failures)')
                 return out
-            task = sc.task(res.q_ini_best, **{k: v for k, v in overrides.items()
-                                              if k not in ('ee_pose_ini', 'payload', 'limits',
-                                                           'search')})
+            task = problem.task_of(res.q_ini_best)
             out.q_ini = res.q_ini_best.tolist()
-            out.mlcc = self._warn(cv.mlcc_to_msg(res.mlcc, task, overrides['payload'],
+            out.mlcc = self._warn(cv.mlcc_to_msg(res.mlcc, task, problem.payload,
                                                  sc.system.joint_names, include_motion=True))
             self.result_pub.publish(out.mlcc)     # the planner republishes its motion
             if not request.include_motion:
@@ -656,7 +631,7 @@ class AnalysisNode(Node):
 
         def run(result: AnalyzeCapacity.Result) -> bool:
             goal = goal_handle.request
-            overrides, n, points = self._check_sweep(goal)
+            problem, n, points = self._check_sweep(goal)
             target = output_target(self.output_root, str(goal.output_dir), 'output_dir')
             canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
                                 lambda: self._canceled(goal_handle))
@@ -670,9 +645,8 @@ class AnalysisNode(Node):
             executor = make_executor(self.bounds.max_workers, self.dask_address,
                                      scenario=scenario)
             try:
-                r = configuration_sweep(scenario, n, int(goal.seed), lambda_grid(points),
-                                        executor, progress, canceled,
-                                        task_overrides=overrides)
+                r = configuration_sweep(problem, n, int(goal.seed), lambda_grid(points),
+                                        executor, progress, canceled)
             finally:
                 executor.close(terminate=canceled())
             cv.sweep_to_result(r, result)
@@ -697,11 +671,11 @@ class AnalysisNode(Node):
         if len(goal.task.ee_trajectory.points):
             raise cv.RequestError("task.ee_trajectory: the atlas sets each cell's goal (straight "
                                   'lines); leave it empty')
-        overrides = cv.job_overrides(goal, sc, self.bounds)
-        overrides.pop('ee_pose_des', None)
-        overrides['ee_trajectory'] = None
-        grid = cv.atlas_grid_from_goal(goal, 2.0 * cv.arm_reach(sc))
-        ori = cv.atlas_orientations(goal.orientations, self.bounds.max_atlas_cells)
+        # Each cell sets its goal on straight lines.
+        problem = rq.job_problem(goal, self.source, sc, self.bounds).with_task(
+            ee_pose_des=None, ee_trajectory=None)
+        grid = rq.atlas_grid_from_goal(goal, 2.0 * rq.arm_reach(sc))
+        ori = rq.atlas_orientations(goal.orientations, self.bounds.max_atlas_cells)
         names = [str(n) for n in goal.configurations]
         self.bounds.count(len(names) + int(goal.ik_seeds), 'configurations + ik_seeds',
                           'max_configurations')
@@ -716,13 +690,13 @@ class AnalysisNode(Node):
         if not str(goal.output_name):
             raise cv.RequestError('output_name: required (the store folder, also to resume)')
         output_target(self.output_root, str(goal.output_name), 'output_name', create=False)
-        st = overrides['search']
+        st = problem.search
         runs = (capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 6)
                 if goal.breakdown else search_runs(st.initial_step, st.max_refinements,
                                                    st.lambda_upper))
-        self._job_effort(overrides, runs, n, 'compute_atlas')
-        spec = AtlasSpec(self.source, grid, ori, tuple(names), int(goal.ik_seeds),
-                         int(goal.seed), bool(goal.breakdown), overrides)
+        self._job_effort(problem, runs, n, 'compute_atlas')
+        spec = AtlasSpec(problem, grid, ori, tuple(names), int(goal.ik_seeds),
+                         int(goal.seed), bool(goal.breakdown))
         return spec, n
 
     def _atlas_execute(self, goal_handle: Any) -> ComputeAtlas.Result:
@@ -802,9 +776,8 @@ class AnalysisNode(Node):
                     elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
                 return bool(canceled())
 
-            problem = dataclasses.replace(Problem.from_overrides(self.source),
-                                          task=g.task_fields(), payload=g.payload,
-                                          limits=g.limits, search=g.search)
+            problem = Problem.of(self.source, task=g.task_fields(), payload=g.payload,
+                                 limits=g.limits, search=g.search)
             executor = make_executor(self.bounds.max_workers, self.dask_address,
                                      scenario=self.source)
             try:

@@ -60,6 +60,7 @@ from ..scene import motion_scene, robot_description_text
 from ..tracking import RunCanceled, TrajectoryTracker
 from . import ConfigurationError, Deadline, error_message, freeze_parameters, spin
 from . import conversions as cv
+from . import requests as rq
 from .analysis_node import (
     LATCHED,
     declare_bounds,
@@ -157,7 +158,7 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         self.tf_static_pub.publish(self._tf_message(
             self.tf_tree.static_transforms(sc.system), stamp))
-        default = sc.configuration(sc.task_defaults.get('default_configuration', 'A'))
+        default = sc.configuration(sc.default_configuration)
         self._held = (default, sc.base_pose_ini)
         self.publish_tf(*self._held, stamp)
         period = float(self.get_parameter('tf_hold_period').value)
@@ -196,9 +197,9 @@ class PlannerNode(Node):
               response: PlanMotion.Response) -> PlanMotion.Response:
         sc = self.scenario
         try:
-            task = cv.task_from_msg(request.task, sc, self.bounds)
-            payload = cv.payload_from_msgs(request.payload, sc, self.bounds)
-            lam = cv.payload_coefficient(request.payload_lambda, payload, self.bounds)
+            task = rq.task_from_msg(request.task, sc, self.bounds)
+            payload = rq.payload_from_msgs(request.payload, sc, self.bounds)
+            lam = rq.payload_coefficient(request.payload_lambda, payload, self.bounds)
             tracker = TrajectoryTracker(sc.system, task, sc.limits)
             self.bounds.effort(1, tracker.path.samples, kernel.tracker_cost_path(tracker),
                                'plan_motion', 'max_service_seconds')
@@ -261,7 +262,7 @@ class PlannerNode(Node):
         for name in ('lambda_max', 'payload_mass'):
             if not np.isfinite(getattr(msg, name)) or getattr(msg, name) < 0.0:
                 raise cv.RequestError(f'{name}: must be finite and >= 0')
-        arrays = cv.motion_from_msg(msg.motion, sysm.joint_names, self.bounds.max_task_samples)
+        arrays = rq.motion_from_msg(msg.motion, sysm.joint_names, self.bounds.max_task_samples)
         pi = msg.payload_inertia
         inertia = np.array([[pi.ixx, pi.ixy, pi.ixz], [pi.ixy, pi.iyy, pi.iyz],
                             [pi.ixz, pi.iyz, pi.izz]])

@@ -28,6 +28,7 @@ from ..trajectory_optimization import (
     space_for_task,
 )
 from . import conversions as cv
+from . import requests as rq
 
 END_EFFECTOR = 'end_effector'
 DEFAULTS = {'budget': 600, 'seed': 1, 'harmonics': 2, 'knots': 21}
@@ -40,7 +41,7 @@ def trajectory_to_msg(traj: EeTrajectory) -> MultiDOFJointTrajectory:
 
 def round_trip(traj: EeTrajectory) -> EeTrajectory:
     """The trajectory as a client reads it back from the message (ns times, quaternions)."""
-    out = cv.trajectory_from_msg(trajectory_to_msg(traj))
+    out = rq.trajectory_from_msg(trajectory_to_msg(traj))
     assert out is not None
     return out
 
@@ -76,9 +77,9 @@ def parse_goal(goal: Any, scenario: Scenario, bounds: RequestBounds) -> Trajecto
                               'the goal pose is what optimize_trajectory chooses')
     limits = cv.require_bounded(cv.limits_from_msgs(goal.limits, scenario),
                                 scenario.system.joint_names)
-    task = cv.task_from_msg(goal.task, scenario, bounds, limits)
-    payload = cv.payload_from_msgs(goal.payload, scenario, bounds)
-    search = cv.search_from_msgs(goal.search, scenario, bounds)
+    task = rq.task_from_msg(goal.task, scenario, bounds, limits)
+    payload = rq.payload_from_msgs(goal.payload, scenario, bounds)
+    search = rq.search_from_msgs(goal.search, scenario, bounds)
     try:
         payload.check_up_to(search.lambda_upper)
     except ValueError as exc:

@@ -1,0 +1,117 @@
+"""The node request layer (nodes/requests.py): msg -> Problem, as the CLI/YAML builds it.
+
+No ROS graph: the request messages are built and converted in-process.  The evidence that the
+node and the CLI mean the same problem is that both resolve to the same TrackingTask, IK target,
+payload, limits and search settings, and that one seed evaluates to the same MLCC.
+"""
+
+import dataclasses
+import math
+
+from builtin_interfaces.msg import Duration
+import numpy as np
+import pytest
+
+from ffsm_analysis.initial_configuration import evaluate_seed
+from ffsm_analysis.mlcc import check_feasibility
+from ffsm_analysis.nodes import requests as rq
+from ffsm_analysis.nodes.conversions import RequestError, se3_to_pose
+from ffsm_analysis.parallel import cached_scenario
+from ffsm_analysis.poses import pose_from_vector
+from ffsm_analysis.problem import Problem, TaskSpec
+from ffsm_analysis.time_optimal import time_optimal_timing
+from ffsm_analysis.trajectory import TaskError
+from ffsm_msgs.action import AnalyzeCapacity
+from ffsm_msgs.srv import CheckPayloadFeasibility, SolveInitialConfiguration
+
+SCEN = 'variant_base_inertia'
+Q_SEED = np.radians([-43.6, -30.5, -8.8, -80.6, 95.1, -155.9, 53.0])
+
+
+@pytest.fixture(scope='module')
+def sc():
+    return cached_scenario(SCEN)
+
+
+def _goal(dt: float) -> AnalyzeCapacity.Goal:
+    g = AnalyzeCapacity.Goal()
+    g.task.control_period = Duration(sec=int(dt), nanosec=int(round(dt % 1 * 1e9)))
+    return g
+
+
+def _same_task(a, b):
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if hasattr(x, 'homogeneous'):
+            np.testing.assert_array_equal(x.homogeneous, y.homogeneous, err_msg=f.name)
+        elif isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y, f.name
+
+
+def test_node_request_builds_the_problem_the_cli_builds(sc):
+    node = rq.job_problem(_goal(0.5), SCEN, sc)
+    cli = Problem(SCEN, TaskSpec(dt=0.5))                   # ffsm_study --dt 0.5
+    assert node.source == cli.source == SCEN
+    _same_task(node.task_of(Q_SEED), cli.task_of(Q_SEED))
+    np.testing.assert_array_equal(node.target().homogeneous, cli.target().homogeneous)
+    for a, b in zip(node.resolved(), cli.resolved(), strict=True):
+        assert a is b                                       # the scenario's own objects
+    assert node.ik_settings() == cli.ik_settings() == sc.ik
+    assert evaluate_seed(node, False, Q_SEED) == evaluate_seed(cli, False, Q_SEED)
+
+
+def test_request_ik_target_and_atlas_straight_line(sc):
+    g = _goal(0.5)
+    x_ini = pose_from_vector([-4.55, -6.7, 7.85, 1.5, 0.0, -3.0])
+    g.task.ee_pose_ini = [se3_to_pose(x_ini)]
+    p = rq.job_problem(g, SCEN, sc)
+    assert np.allclose(p.ik_target.homogeneous, x_ini.homogeneous, atol=1e-12)
+    assert p.task.straight_line           # the node resolved the path: no default trajectory
+    atlas = p.with_task(ee_pose_des=None, ee_trajectory=None)
+    assert atlas.task.ee_pose_des is None and atlas.trajectory() is None
+    assert p.task.ee_pose_des is not None                                 # p is unchanged
+
+
+def test_request_errors_name_the_field(sc):
+    g = _goal(0.5)
+    g.task.q_ini = list(Q_SEED)
+    with pytest.raises(RequestError, match='task.q_ini'):
+        rq.job_problem(g, SCEN, sc)
+    g = _goal(0.5)
+    g.task.redundancy_gain = 2.0
+    with pytest.raises(RequestError, match='task.redundancy_gain'):
+        rq.job_problem(g, SCEN, sc)
+
+
+def test_ik_request_defaults_are_the_scenario_ik_section(sc):
+    target, seed, base, ik = rq.ik_request(SolveInitialConfiguration.Request(), sc)
+    assert ik == sc.ik and ik.tolerance == 1e-3 and ik.max_iterations == 100
+    np.testing.assert_array_equal(seed, sc.configuration('A'))
+    r = SolveInitialConfiguration.Request(tolerance=1e-5, max_iterations=7)
+    assert rq.ik_request(r, sc)[3] == dataclasses.replace(sc.ik, tolerance=1e-5,
+                                                          max_iterations=7)
+    with pytest.raises(RequestError, match='tolerance'):
+        rq.ik_request(SolveInitialConfiguration.Request(tolerance=-1.0), sc)
+
+
+@pytest.mark.parametrize('lam', [-0.1, math.nan, math.inf])
+def test_lambda_is_checked_by_one_rule_in_every_layer(sc, lam):
+    """Node request, feasibility and time-optimal timing refuse the same lambdas, same words."""
+    words = 'payload coefficient must be finite and >= 0'
+    req = CheckPayloadFeasibility.Request(payload_lambda=lam)
+    with pytest.raises(RequestError, match=f'payload_lambda: {words}'):
+        rq.feasibility_lambda(req, sc.payload)
+    tracker = Problem(SCEN, TaskSpec(dt=1.0)).tracker(sc.configuration('A'))
+    with pytest.raises(ValueError, match=f'lambda: {words}'):
+        check_feasibility(tracker, sc.payload, lam)
+    with pytest.raises(TaskError, match=f'payload_lambda: {words}'):
+        time_optimal_timing(sc.system, tracker.task, sc.limits, sc.payload, lam)
+
+
+def test_feasibility_lambda_from_a_mass(sc):
+    req = CheckPayloadFeasibility.Request(payload_mass=0.25 * sc.payload.mass)
+    assert rq.feasibility_lambda(req, sc.payload) == pytest.approx(0.25, rel=1e-15)
+    with pytest.raises(RequestError, match='payload_mass'):
+        rq.feasibility_lambda(CheckPayloadFeasibility.Request(payload_mass=-1.0), sc.payload)
