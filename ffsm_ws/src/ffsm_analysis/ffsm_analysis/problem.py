@@ -8,10 +8,10 @@ small and picklable: workers receive it and rebuild the system once per process 
 ``source`` (:func:`ffsm_analysis.parallel.cached_scenario`).  ``None`` in any part means the
 scenario's default.
 
-Builders: :meth:`Problem.of` (typed parts), the node request layer
-(:mod:`ffsm_analysis.nodes.requests`) and, for the CLIs and YAML-like mappings,
-:meth:`Problem.from_overrides` (a flat mapping of TrackingTask fields, ``ee_pose_ini`` and the
-core objects ``payload``, ``limits``, ``search``, ``ik``).
+Builders: ``Problem(scenario)`` (the scenario's YAML defaults), :meth:`Problem.of` (typed
+parts), the node request layer (:mod:`ffsm_analysis.nodes.requests`) and, for the CLIs and
+YAML-like mappings, :meth:`Problem.from_overrides` (a flat mapping of TrackingTask fields,
+``ee_pose_ini`` and the core objects ``payload``, ``limits``, ``search``, ``ik``).
 """
 
 from __future__ import annotations
@@ -34,8 +34,10 @@ from .tracking import TrackingMode, TrajectoryTracker
 from .trajectory import EeTrajectory
 
 if TYPE_CHECKING:
-    from .config import Scenario
+    from .config import Scenario, ScenarioSource
     from .tracking import TrackingTask
+
+    ScenarioLike = str | ScenarioSource | Scenario
 
 CORE_KEYS = ('payload', 'limits', 'search', 'ik')
 POSE_KEYS = ('ee_pose_des', 'base_pose_ini')
@@ -168,7 +170,7 @@ class Problem:
     (Eq. 22; None: the first waypoint, else the scenario's).  Other parts None: the scenario's.
     """
 
-    source: Any
+    source: ScenarioLike
     task: TaskSpec = field(default_factory=TaskSpec)
     ik_target: pin.SE3 | None = None
     ik: IkSettings | None = None
@@ -191,7 +193,7 @@ class Problem:
 
     # --- builders ------------------------------------------------------------------------------
     @classmethod
-    def of(cls, source: Any, **parts: Any) -> Problem:
+    def of(cls, source: ScenarioLike, **parts: Any) -> Problem:
         """A problem of ``source``; ``task`` may be a TaskSpec or a mapping of task fields."""
         task = parts.pop('task', None)
         if task is not None and not isinstance(task, TaskSpec):
@@ -199,7 +201,8 @@ class Problem:
         return cls(source, task or TaskSpec(), **parts)
 
     @classmethod
-    def from_overrides(cls, source: Any, overrides: Mapping[str, Any] | None = None) -> Problem:
+    def from_overrides(cls, source: ScenarioLike,
+                       overrides: Mapping[str, Any] | None = None) -> Problem:
         """Request-layer convenience: split one flat mapping (pose vectors allowed).
 
         Keys: TrackingTask fields, ``ee_pose_ini`` (the IK target) and ``payload``, ``limits``,
@@ -299,7 +302,7 @@ class Problem:
         return res, (self.tracker(res.q) if res.success else None)
 
 
-def as_problem(problem_or_scenario: Any) -> Problem:
+def as_problem(problem_or_scenario: Problem | ScenarioLike) -> Problem:
     """``problem_or_scenario`` itself when a Problem, else the scenario's default problem."""
     if isinstance(problem_or_scenario, Problem):
         return problem_or_scenario

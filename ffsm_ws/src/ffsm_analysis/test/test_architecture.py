@@ -104,7 +104,6 @@ LONG_FUNCTIONS = {
     ('mounting.py', 'mount_urdf'): 82,
     ('mounting.py', 'write_scenario_skeleton'): 111,
     ('nodes/analysis_node.py', '__init__'): 86,
-    ('nodes/analysis_node.py', '_run_optimization'): 64,
     ('pso.py', 'particle_swarm'): 73,
     ('sweeps.py', 'configuration_sweep'): 62,
     ('time_optimal.py', 'time_optimal_timing'): 73,

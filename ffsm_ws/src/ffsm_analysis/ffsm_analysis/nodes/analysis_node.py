@@ -559,6 +559,26 @@ class AnalysisNode(Node):
         self._warn(out.mlcc)
         return out
 
+    @staticmethod
+    def _optimization_outcome(res: Any, canceled: Deadline) -> InitialConfigurationResult:
+        """The run's statistics and, for a canceled run or one without a configuration, why."""
+        out = InitialConfigurationResult(
+            q_r_best=np.asarray(res.q_r_best).tolist(), canceled=bool(res.canceled),
+            best_value_history=[float(v) if np.isfinite(v) else 0.0 for v in res.history],
+            generations_done=int(res.generations_done), evaluations=int(res.evaluations),
+            wall_time=cv.sec_to_duration(res.wall_time))
+        if res.canceled:
+            out.error_code = InitialConfigurationResult.CANCELED
+            why = canceled.message()
+            out.error_msg = (f'{why}; the fields hold the best so far'
+                             if res.generations_done else
+                             f'{why} before the first generation was evaluated')
+        elif res.q_ini_best is None or res.mlcc is None:
+            out.error_code = InitialConfigurationResult.IK_FAILED
+            out.error_msg = ('task.ee_pose_ini: no particle reached x_e_ini by inverse '
+                             f'kinematics ({res.ik_failures} failures)')
+        return out
+
     def _run_optimization(self, request: Any, feedback: Any, goal_handle: Any
                           ) -> InitialConfigurationResult:
         if not self._opt_lock.acquire(blocking=False):
@@ -587,23 +607,8 @@ class AnalysisNode(Node):
             finally:
                 # A canceled (or timed-out) job's workers are terminated, not waited for.
                 executor.close(terminate=canceled())
-            out = InitialConfigurationResult(
-                q_r_best=np.asarray(res.q_r_best).tolist(), canceled=bool(res.canceled),
-                best_value_history=[float(v) if np.isfinite(v) else 0.0 for v in res.history],
-                generations_done=int(res.generations_done), evaluations=int(res.evaluations),
-                wall_time=cv.sec_to_duration(res.wall_time))
-            if res.canceled:
-                out.error_code = InitialConfigurationResult.CANCELED
-                why = canceled.message()
-                out.error_msg = (f'{why}; the fields hold the best so far'
-                                 if res.generations_done else
-                                 f'{why} before the first generation was evaluated')
+            out = self._optimization_outcome(res, canceled)
             if res.q_ini_best is None or res.mlcc is None:
-                if res.canceled:
-                    return out
-                out.error_code = InitialConfigurationResult.IK_FAILED
-                out.error_msg = ('task.ee_pose_ini: no particle reached x_e_ini by inverse '
-                                 f'kinematics ({res.ik_failures} failures)')
                 return out
             task = problem.task_of(res.q_ini_best)
             out.q_ini = res.q_ini_best.tolist()
