@@ -108,6 +108,48 @@ class SeedFitness:
         return evaluate_seed(self.problem, self.minimize, q_r)
 
 
+def _best_mlcc(problem: Problem, q_r: np.ndarray, breakdown: float | None
+               ) -> tuple[IkResult, MlccResult | None]:
+    """The best seed's IK and its MLCC recomputed here (with the capacity breakdown if asked)."""
+    payload, _, search = problem.resolved()
+    ik, tracker = problem.solve_seed(q_r)
+    if tracker is None:
+        return ik, None
+    if breakdown is not None:
+        return ik, evaluate_capacity(tracker, payload, search, breakdown)
+    return ik, evaluate_mlcc(tracker, payload, search)
+
+
+class _SwarmMap:
+    """``map_fn`` of the swarm: one generation through the executor, bit-identical seeds once.
+
+    ``stats``: line-search evaluations (``mlcc``), IK failures (``ik_fail``) and cache hits.
+    """
+
+    def __init__(self, executor: Executor, cancel: Callable[[], bool] | None,
+                 cache: bool) -> None:
+        self.ex, self.cancel, self.cache = executor, cancel, cache
+        self.seen: dict[bytes, SeedEvaluation] = {}
+        self.stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
+
+    def __call__(self, fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
+        keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
+        todo: dict[bytes, np.ndarray] = {}
+        for k, x in zip(keys, xs, strict=True):
+            if not (self.cache and k in self.seen) and k not in todo:
+                todo[k] = x
+        outs = self.ex.map(fn, list(todo.values()), self.cancel)
+        fresh = dict(zip(todo, outs, strict=True))
+        for out in outs:
+            self.stats['mlcc'] += out.mlcc_evaluations
+        self.stats['hits'] += len(xs) - len(todo)
+        if self.cache:
+            self.seen.update(fresh)
+        results = [fresh[k] if k in fresh else self.seen[k] for k in keys]
+        self.stats['ik_fail'] += sum(not r.ik_ok for r in results)
+        return [r.fitness for r in results]
+
+
 @dataclass
 class OptimizationResult:
     """Best seed/configuration, its MLCC (recomputed in the master) and run statistics."""
@@ -168,48 +210,18 @@ def optimize_initial_configuration(
     fit = SeedFitness(problem.validate(), bool(minimize))
     ex = executor or SerialExecutor()
 
-    seen: dict[bytes, SeedEvaluation] = {}
-    stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
-
-    def map_fn(fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
-        keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
-        todo: dict[bytes, np.ndarray] = {}
-        for k, x in zip(keys, xs, strict=True):
-            if not (cache and k in seen) and k not in todo:
-                todo[k] = x
-        outs = ex.map(fn, list(todo.values()), cancel)
-        fresh = dict(zip(todo, outs, strict=True))
-        for out in outs:
-            stats['mlcc'] += out.mlcc_evaluations
-        stats['hits'] += len(xs) - len(todo)
-        if cache:
-            seen.update(fresh)
-        results = [fresh[k] if k in fresh else seen[k] for k in keys]
-        stats['ik_fail'] += sum(not r.ik_ok for r in results)
-        return [r.fitness for r in results]
+    map_fn = _SwarmMap(ex, cancel, cache)
+    stats = map_fn.stats
 
     def progress(k: int, f: float, evals: int, elapsed: float) -> Any:
         return callback(k, lambda_of_fitness(f, minimize), evals, elapsed) if callback else None
 
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
-    payload, _, search = problem.resolved()
-    if pr.generations_done:
-        ik, tracker = problem.solve_seed(pr.x_best)
-        if tracker is None:
-            mlcc = None
-        elif breakdown is not None:
-            mlcc = evaluate_capacity(tracker, payload, search, breakdown)
-        else:
-            mlcc = evaluate_mlcc(tracker, payload, search)
-    else:                                # canceled before the first generation was complete
-        ik, mlcc = None, None
-    if mlcc is None:
-        lam = math.nan
-    elif not mlcc.competent and minimize:
-        lam = math.nan
-    else:
-        lam = float(mlcc.lambda_max)
+    # canceled before the first generation was complete: no best seed
+    ik, mlcc = _best_mlcc(problem, pr.x_best, breakdown) if pr.generations_done else (None, None)
+    lam = (math.nan if mlcc is None or (not mlcc.competent and minimize)
+           else float(mlcc.lambda_max))
     return OptimizationResult(
         q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik is not None and ik.success else None,
         mlcc=mlcc,

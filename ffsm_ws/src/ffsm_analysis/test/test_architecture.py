@@ -99,7 +99,6 @@ LONG_FUNCTIONS = {
     ('config.py', 'build_system'): 83,
     ('config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,
-    ('initial_configuration.py', 'optimize_initial_configuration'): 88,
     ('mounting.py', 'main'): 61,
     ('mounting.py', 'mount_urdf'): 82,
     ('mounting.py', 'write_scenario_skeleton'): 111,

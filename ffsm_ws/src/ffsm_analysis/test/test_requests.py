@@ -115,3 +115,17 @@ def test_feasibility_lambda_from_a_mass(sc):
     assert rq.feasibility_lambda(req, sc.payload) == pytest.approx(0.25, rel=1e-15)
     with pytest.raises(RequestError, match='payload_mass'):
         rq.feasibility_lambda(CheckPayloadFeasibility.Request(payload_mass=-1.0), sc.payload)
+
+
+def test_a_node_problem_round_trips_through_pickle_and_stays_small(sc):
+    """Workers receive the Problem pickled; they rebuild the system from its source."""
+    import pickle
+
+    p = rq.job_problem(_goal(1.0), SCEN, sc)
+    blob = pickle.dumps(p)
+    back = pickle.loads(blob)
+    assert back.source == p.source and back.overrides().keys() == p.overrides().keys()
+    _same_task(back.task_of(Q_SEED), p.task_of(Q_SEED))
+    assert evaluate_seed(back, False, Q_SEED) == evaluate_seed(p, False, Q_SEED)
+    # No model inside: a few kB (the scenario's system, rebuilt per worker, is far larger).
+    assert len(blob) < 16_000 < len(pickle.dumps(sc.system.model))

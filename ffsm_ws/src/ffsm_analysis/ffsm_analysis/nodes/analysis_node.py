@@ -781,8 +781,7 @@ class AnalysisNode(Node):
                     elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
                 return bool(canceled())
 
-            problem = Problem.of(self.source, task=g.task_fields(), payload=g.payload,
-                                 limits=g.limits, search=g.search)
+            problem = g.problem(self.source)
             executor = make_executor(self.bounds.max_workers, self.dask_address,
                                      scenario=self.source)
             try:

@@ -18,6 +18,7 @@ from ..config import Scenario
 from ..constraints import ConstraintLimits
 from ..mlcc import SearchSettings
 from ..payload import Payload
+from ..problem import Problem
 from ..tracking import TrackingTask
 from ..trajectory import EeTrajectory, TaskError
 from ..trajectory_optimization import (
@@ -61,6 +62,11 @@ class TrajectoryGoal:
         """TrackingTask fields other than ``q_ini`` (a worker's ``Problem.task``)."""
         return {f.name: getattr(self.task, f.name) for f in dataclasses.fields(TrackingTask)
                 if f.name != 'q_ini'}
+
+    def problem(self, source: Any) -> Problem:
+        """The Problem the workers score candidates of (system rebuilt from ``source``)."""
+        return Problem.of(source, task=self.task_fields(), payload=self.payload,
+                          limits=self.limits, search=self.search)
 
 
 def _positive(value: float, field: str, default: float | None = None) -> float:
