@@ -129,3 +129,18 @@ def test_a_node_problem_round_trips_through_pickle_and_stays_small(sc):
     assert evaluate_seed(back, False, Q_SEED) == evaluate_seed(p, False, Q_SEED)
     # No model inside: a few kB (the scenario's system, rebuilt per worker, is far larger).
     assert len(blob) < 16_000 < len(pickle.dumps(sc.system.model))
+
+
+def test_atlas_goal_becomes_a_straight_line_spec(sc):
+    from ffsm_msgs.action import ComputeAtlas
+
+    g = ComputeAtlas.Goal(box_lower=[-1.0, -0.5, 0.0], box_upper=[1.0, 0.5, 0.0],
+                          box_points=[2, 2, 1], configurations=['A', 'B'], output_name='a')
+    g.task.control_period = Duration(sec=0, nanosec=500_000_000)
+    spec = rq.atlas_spec(g, SCEN, sc)
+    assert spec.configurations == ('A', 'B') and spec.grid.size == 4
+    assert spec.problem.task.ee_pose_des is None and spec.problem.trajectory() is None
+    assert spec.validated().fingerprint() == spec.fingerprint()      # already normalized
+    g.task.ee_pose_des = [se3_to_pose(sc.ee_pose_des)]
+    with pytest.raises(RequestError, match='task.ee_pose_des'):
+        rq.atlas_spec(g, SCEN, sc)

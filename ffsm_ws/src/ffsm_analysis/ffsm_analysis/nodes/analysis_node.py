@@ -668,40 +668,17 @@ class AnalysisNode(Node):
     # --- capacity atlas (issue #24): goals x orientations x configurations ----------------------
     def _check_atlas(self, goal: Any) -> tuple[AtlasSpec, int]:
         """Parse and price an atlas goal (raises naming the field); nothing is computed."""
-        sc = self.compute_scenario
-        for name in ('ee_pose_des', 'ee_displacement'):
-            if len(getattr(goal.task, name)):
-                raise cv.RequestError(f"task.{name}: the atlas sets each cell's goal; leave it "
-                                      'empty')
-        if len(goal.task.ee_trajectory.points):
-            raise cv.RequestError("task.ee_trajectory: the atlas sets each cell's goal (straight "
-                                  'lines); leave it empty')
-        # Each cell sets its goal on straight lines.
-        problem = rq.job_problem(goal, self.source, sc, self.bounds).with_task(
-            ee_pose_des=None, ee_trajectory=None)
-        grid = rq.atlas_grid_from_goal(goal, 2.0 * rq.arm_reach(sc))
-        ori = rq.atlas_orientations(goal.orientations, self.bounds.max_atlas_cells)
-        names = [str(n) for n in goal.configurations]
-        self.bounds.count(len(names) + int(goal.ik_seeds), 'configurations + ik_seeds',
-                          'max_configurations')
-        unknown = [n for n in names if n not in sc.named_configurations]
-        if unknown:
-            raise cv.RequestError(f'configurations: unknown {unknown[0]!r}; known: '
-                                  f'{sorted(sc.named_configurations)}')
-        n = (len(names) + int(goal.ik_seeds)) * len(ori) * grid.size
-        if n == 0:
-            raise cv.RequestError('configurations: give named configurations or ik_seeds > 0')
-        self.bounds.count(n, 'cells (goals x orientations x configurations)', 'max_atlas_cells')
+        spec = rq.atlas_spec(goal, self.source, self.compute_scenario, self.bounds)
+        n = len(spec.configurations) + spec.ik_seeds
+        n *= len(spec.orientations) * spec.grid.size
         if not str(goal.output_name):
             raise cv.RequestError('output_name: required (the store folder, also to resume)')
         output_target(self.output_root, str(goal.output_name), 'output_name', create=False)
-        st = problem.search
+        st = spec.problem.search
         runs = (capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 6)
                 if goal.breakdown else search_runs(st.initial_step, st.max_refinements,
                                                    st.lambda_upper))
-        self._job_effort(problem, runs, n, 'compute_atlas')
-        spec = AtlasSpec(problem, grid, ori, tuple(names), int(goal.ik_seeds),
-                         int(goal.seed), bool(goal.breakdown))
+        self._job_effort(spec.problem, runs, n, 'compute_atlas')
         return spec, n
 
     def _atlas_execute(self, goal_handle: Any) -> ComputeAtlas.Result:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +46,9 @@ from .conversions import (
     quaternion_to_matrix,
     require_bounded,
 )
+
+if TYPE_CHECKING:
+    from ..atlas import AtlasSpec
 
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
 MAX_NAME_LENGTH = 256             # characters of a frame name in a request
@@ -717,6 +720,40 @@ def atlas_grid_from_goal(goal: Any, max_offset: float) -> Any:
         raise RequestError(str(exc).replace('grid.lower', 'box_lower').replace(
             'grid.points', 'box_points').replace('grid.radii', 'shell_radii').replace(
             'grid.directions', 'shell_directions')) from exc
+
+
+def atlas_spec(goal: Any, source: Any, scenario: Scenario,
+               bounds: RequestBounds | None = None) -> AtlasSpec:
+    """The AtlasSpec of a ComputeAtlas goal (each cell sets its goal on a straight line).
+
+    The goal fields of the task must be empty; the cell count is bounded by
+    ``max_atlas_cells`` and the configurations by ``max_configurations``.
+    """
+    from ..atlas import AtlasSpec
+
+    b = bounds or UNBOUNDED
+    for name in ('ee_pose_des', 'ee_displacement'):
+        if len(getattr(goal.task, name)):
+            raise RequestError(f"task.{name}: the atlas sets each cell's goal; leave it empty")
+    if len(goal.task.ee_trajectory.points):
+        raise RequestError("task.ee_trajectory: the atlas sets each cell's goal (straight "
+                           'lines); leave it empty')
+    problem = job_problem(goal, source, scenario, bounds).with_task(ee_pose_des=None,
+                                                                     ee_trajectory=None)
+    grid = atlas_grid_from_goal(goal, 2.0 * arm_reach(scenario))
+    ori = atlas_orientations(goal.orientations, b.max_atlas_cells)
+    names = [str(n) for n in goal.configurations]
+    b.count(len(names) + int(goal.ik_seeds), 'configurations + ik_seeds', 'max_configurations')
+    unknown = [n for n in names if n not in scenario.named_configurations]
+    if unknown:
+        raise RequestError(f'configurations: unknown {unknown[0]!r}; known: '
+                           f'{sorted(scenario.named_configurations)}')
+    n = (len(names) + int(goal.ik_seeds)) * len(ori) * grid.size
+    if n == 0:
+        raise RequestError('configurations: give named configurations or ik_seeds > 0')
+    b.count(n, 'cells (goals x orientations x configurations)', 'max_atlas_cells')
+    return AtlasSpec(problem, grid, ori, tuple(names), int(goal.ik_seeds), int(goal.seed),
+                     bool(goal.breakdown))
 
 
 def atlas_orientations(values: Any, max_count: int) -> tuple:
