@@ -5,6 +5,10 @@
   and each layer imports only the layers below it; every module sits in a layer.
 * No import circle between the package's modules (direct imports, function-level and
   ``TYPE_CHECKING`` imports included, as grimp sees them).
+* The core's entry points take a :class:`~ffsm_analysis.scenario.problem.Problem`: no function,
+method or
+  dataclass of a core module has a ``task_overrides`` parameter (override mappings end at the
+  request layer).
 """
 
 import configparser
@@ -19,6 +23,14 @@ CONFIG = PACKAGE_DIR / '.importlinter'
 APPLICATIONS = {'demo'}          # ROS applications beside the node layer (they start nodes)
 
 grimp = pytest.importorskip('grimp', reason='import-linter (grimp) not installed')
+
+
+def _core_modules() -> set[str]:
+    """Every module of the ROS-free core (the layer subpackages but nodes)."""
+    root = PACKAGE_DIR / 'ffsm_analysis'
+    return {f'ffsm_analysis.{d.name}.{f.stem}' for d in root.iterdir()
+            if (d / '__init__.py').is_file() and d.name != 'nodes'
+            for f in d.glob('*.py') if f.stem != '__init__'}
 
 
 def _layers_on_disk() -> set[str]:
@@ -104,15 +116,12 @@ LONG_FUNCTIONS = {
     ('scenario/config.py', 'build_system'): 83,
     ('scenario/config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,
-    ('optimization/initial_configuration.py', 'optimize_initial_configuration'): 88,
     ('model/mounting.py', 'main'): 61,
     ('model/mounting.py', 'mount_urdf'): 82,
     ('model/mounting.py', 'write_scenario_skeleton'): 111,
     ('nodes/analysis_node.py', '__init__'): 86,
-    ('nodes/analysis_node.py', '_run_optimization'): 66,
-    ('nodes/conversions.py', 'task_fields_from_msg'): 71,
     ('optimization/pso.py', 'particle_swarm'): 73,
-    ('study/sweeps.py', 'configuration_sweep'): 64,
+    ('study/sweeps.py', 'configuration_sweep'): 62,
     ('capacity/time_optimal.py', 'time_optimal_timing'): 73,
     ('motion/tracking.py', 'check'): 64,
 }
@@ -140,3 +149,47 @@ def test_no_function_grows_past_the_length_limit():
     assert not grown, f'listed long functions grew (now, listed): {grown}'
     stale = {k: v for k, v in LONG_FUNCTIONS.items() if lengths.get(k, 0) <= MAX_FUNCTION_LINES}
     assert not stale, f'no longer long or gone: remove them from LONG_FUNCTIONS: {stale}'
+
+
+def _core_callables(module):
+    """Functions, methods and classes defined in ``module`` (imported names excluded)."""
+    import inspect
+
+    for name, obj in vars(module).items():
+        if getattr(obj, '__module__', None) != module.__name__:
+            continue
+        if inspect.isfunction(obj):
+            yield name, obj
+        elif inspect.isclass(obj):
+            yield name, obj
+            for attr, member in vars(obj).items():
+                fn = member.__func__ if isinstance(member, (classmethod, staticmethod)) else member
+                if inspect.isfunction(fn):
+                    yield f'{name}.{attr}', fn
+
+
+def test_no_core_signature_takes_task_overrides():
+    """Issue #23, item 1: the Problem is the currency below the request layer."""
+    import importlib
+    import inspect
+
+    bad, seen = [], 0
+    for mod_name in sorted(_core_modules()):
+        module = importlib.import_module(mod_name)
+        for name, obj in _core_callables(module):
+            try:
+                params = inspect.signature(obj).parameters
+            except (TypeError, ValueError):
+                continue
+            seen += 1
+            if any('overrides' in p and p != 'overrides' or p == 'task_overrides'
+                   for p in params):
+                bad.append(f'{mod_name}.{name}{inspect.signature(obj)}')
+    assert seen > 300                     # the walk reaches the core's functions and methods
+    assert not bad, f'override mappings below the request layer: {bad}'
+    # The check sees a parameter where there is one.
+    assert 'task_overrides' in inspect.signature(_example_with_overrides).parameters
+
+
+def _example_with_overrides(problem, task_overrides=None):
+    return problem, task_overrides

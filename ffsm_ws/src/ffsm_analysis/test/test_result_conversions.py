@@ -17,6 +17,7 @@ from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.nodes.constraint_msgs import UNBOUNDED_MARGIN, margins_to_msg
 from ffsm_analysis.nodes.conversions import sweep_to_result
 from ffsm_analysis.scenario.config import load_scenario
+from ffsm_analysis.scenario.problem import Problem
 from ffsm_analysis.study.curves import run_point
 from ffsm_analysis.study.intervals import contains
 from ffsm_analysis.study.sweeps import configuration_sweep
@@ -88,8 +89,8 @@ def test_family_without_a_finite_limit_is_not_at_the_boundary(sc):
 
 
 def test_sweep_to_analyze_capacity_result():
-    r = configuration_sweep('variant_base_inertia', 12, 1, [0.0, 0.5, 1.0],
-                            task_overrides={'dt': 0.5})
+    r = configuration_sweep(Problem.from_overrides('variant_base_inertia', {'dt': 0.5}), 12, 1,
+                            [0.0, 0.5, 1.0])
     assert len(r.configurations) == 12 and r.attainable and 0 < r.incompetent < 12
     out = sweep_to_result(r, AnalyzeCapacity.Result())
     assert isinstance(out, AnalyzeCapacity.Result) and out.configurations_done == 12
@@ -98,8 +99,8 @@ def test_sweep_to_analyze_capacity_result():
     for c, lam in zip(r.configurations, out.lambda_max, strict=True):
         assert (lam > 0.0) == c.competent and (not c.competent or contains(r.attainable, lam))
     far = {'ee_pose_ini': [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], 'dt': 0.5}
-    f = sweep_to_result(configuration_sweep('variant_base_inertia', 2, 1, [0.0, 0.5],
-                                            task_overrides=far), AnalyzeCapacity.Result())
+    f = sweep_to_result(configuration_sweep(Problem.from_overrides('variant_base_inertia', far),
+                                            2, 1, [0.0, 0.5]), AnalyzeCapacity.Result())
     assert f.configurations_done == 2 and list(f.lambda_max) == [] and list(f.interval_lower) == []
 
 

@@ -27,6 +27,7 @@ import math
 import time
 from typing import Any, NamedTuple
 
+from ffsm_analysis.model.payload import check_coefficient
 from ffsm_analysis.motion.constraints import Binding, ConstraintKind, index_name
 
 
@@ -253,6 +254,5 @@ def check_feasibility(tracker: Any, payload: Any, lam: float,
     ``lam`` >= 0 is the payload coefficient (> 1: beyond the nominal payload); ``cancel`` as
     for :meth:`TrajectoryTracker.simulate`.
     """
-    if not (math.isfinite(lam) and lam >= 0.0):
-        raise ValueError(f'lambda: payload coefficient must be finite and >= 0, got {lam}')
+    lam = check_coefficient(lam)
     return tracker.simulate(payload, lam, early_exit=False, cancel=cancel)

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ffsm_analysis.model.payload import PayloadError, check_coefficient
 from ffsm_analysis.motion.constraints import ConstraintKind, Violation, kind_name
 from ffsm_analysis.motion.tracking import (
     TrackingMode,
@@ -163,9 +164,10 @@ class TimeOptimalResult:
 
 
 def _check_inputs(task: TrackingTask, lam: float) -> None:
-    if isinstance(lam, bool) or not (isinstance(lam, (int, float, np.floating))
-                                     and math.isfinite(lam) and lam >= 0.0):
-        raise TaskError(f'payload_lambda: must be finite and >= 0, got {lam}')
+    try:
+        check_coefficient(lam, 'payload_lambda')
+    except PayloadError as exc:
+        raise TaskError(str(exc)) from exc
     if task.mode != TrackingMode.POSE:
         raise TaskError('task.mode: time-optimal timing supports pose tracking (mode 1) only '
                         '(mode 3 prescribes the base attitude in time)')

@@ -20,6 +20,7 @@ from ffsm_analysis.motion.tracking import TrackingTask
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
 from ffsm_analysis.nodes import constraint_msgs as cm
 from ffsm_analysis.nodes import conversions as cv
+from ffsm_analysis.nodes import requests as rq
 from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
 from ffsm_analysis.optimization.trajectory_optimization import (
     METHODS,
@@ -29,6 +30,7 @@ from ffsm_analysis.optimization.trajectory_optimization import (
     space_for_task,
 )
 from ffsm_analysis.scenario.config import Scenario
+from ffsm_analysis.scenario.problem import Problem
 
 END_EFFECTOR = 'end_effector'
 DEFAULTS = {'budget': 600, 'seed': 1, 'harmonics': 2, 'knots': 21}
@@ -41,7 +43,7 @@ def trajectory_to_msg(traj: EeTrajectory) -> MultiDOFJointTrajectory:
 
 def round_trip(traj: EeTrajectory) -> EeTrajectory:
     """The trajectory as a client reads it back from the message (ns times, quaternions)."""
-    out = cv.trajectory_from_msg(trajectory_to_msg(traj))
+    out = rq.trajectory_from_msg(trajectory_to_msg(traj))
     assert out is not None
     return out
 
@@ -62,6 +64,11 @@ class TrajectoryGoal:
         return {f.name: getattr(self.task, f.name) for f in dataclasses.fields(TrackingTask)
                 if f.name != 'q_ini'}
 
+    def problem(self, source: Any) -> Problem:
+        """The Problem the workers score candidates of (system rebuilt from ``source``)."""
+        return Problem.of(source, task=self.task_fields(), payload=self.payload,
+                          limits=self.limits, search=self.search)
+
 
 def _positive(value: float, field: str, default: float | None = None) -> float:
     v = float(value)
@@ -77,9 +84,9 @@ def parse_goal(goal: Any, scenario: Scenario, bounds: RequestBounds) -> Trajecto
                               'the goal pose is what optimize_trajectory chooses')
     limits = cv.require_bounded(cm.limits_from_msgs(goal.limits, scenario),
                                 scenario.system.joint_names)
-    task = cv.task_from_msg(goal.task, scenario, bounds, limits)
-    payload = cv.payload_from_msgs(goal.payload, scenario, bounds)
-    search = cv.search_from_msgs(goal.search, scenario, bounds)
+    task = rq.task_from_msg(goal.task, scenario, bounds, limits)
+    payload = rq.payload_from_msgs(goal.payload, scenario, bounds)
+    search = rq.search_from_msgs(goal.search, scenario, bounds)
     try:
         payload.check_up_to(search.lambda_upper)
     except ValueError as exc:

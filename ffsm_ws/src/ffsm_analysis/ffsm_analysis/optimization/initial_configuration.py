@@ -29,7 +29,6 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 import math
-import os
 import time
 from typing import Any, NamedTuple
 
@@ -40,8 +39,8 @@ from ffsm_analysis.capacity.mlcc import MlccResult, evaluate_mlcc
 from ffsm_analysis.motion.ik import IkResult
 from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.optimization.pso import PsoSettings, check_bounds, particle_swarm
-from ffsm_analysis.scenario.parallel import Executor, SerialExecutor, cached_scenario, scenario_key
-from ffsm_analysis.scenario.problem import Problem
+from ffsm_analysis.scenario.parallel import Executor, SerialExecutor
+from ffsm_analysis.scenario.problem import Problem, as_problem
 
 INCOMPETENT_MINIMIZE = 1e300
 IK_FAILURE = math.inf
@@ -75,22 +74,21 @@ def lambda_of_fitness(f: float, minimize: bool) -> float:
     return -float(f) + 0.0 if math.isfinite(f) else math.nan
 
 
-def solve_seed(sc: Any, q_r: np.ndarray, task_overrides: Mapping[str, Any] | None = None
+def solve_seed(problem: Problem | Any, q_r: np.ndarray
                ) -> tuple[IkResult, TrajectoryTracker | None]:
-    """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini."""
-    return Problem.from_overrides(sc, task_overrides).solve_seed(q_r)
+    """IK from seed q_r (Eq. 22) and, on success, the tracker of the task from q_ini.
+
+    ``problem``: a :class:`~ffsm_analysis.scenario.problem.Problem` (a scenario: its default
+    problem).
+    """
+    return as_problem(problem).solve_seed(q_r)
 
 
-def evaluate_seed(problem: Problem | Any, minimize: bool, q_r: np.ndarray,
-                  task_overrides: Mapping[str, Any] | None = None) -> SeedEvaluation:
+def evaluate_seed(problem: Problem, minimize: bool, q_r: np.ndarray) -> SeedEvaluation:
     """Fitness of seed q_r on this process's copy of the problem's system (Section 4, Step 2).
 
-    Top-level and picklable, for process pools and dask workers.  ``problem`` is a
-    :class:`~ffsm_analysis.scenario.problem.Problem`, or a scenario name/source with
-    ``task_overrides``.
+    Top-level and picklable, for process pools and dask workers.
     """
-    if not isinstance(problem, Problem):
-        problem = Problem.from_overrides(problem, task_overrides)
     ik, tracker = problem.solve_seed(q_r)
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
@@ -100,20 +98,57 @@ def evaluate_seed(problem: Problem | Any, minimize: bool, q_r: np.ndarray,
                           float(res.lambda_max), True, int(res.evaluations))
 
 
-@dataclass
+@dataclass(frozen=True)
 class SeedFitness:
-    """Picklable ``q_r -> SeedEvaluation`` bound to a problem (or scenario + overrides)."""
+    """Picklable ``q_r -> SeedEvaluation`` bound to a problem."""
 
-    problem: Any
+    problem: Problem
     minimize: bool = False
-    task_overrides: dict[str, Any] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.problem, Problem):
-            self.problem = Problem.from_overrides(self.problem, self.task_overrides)
 
     def __call__(self, q_r: np.ndarray) -> SeedEvaluation:
         return evaluate_seed(self.problem, self.minimize, q_r)
+
+
+def _best_mlcc(problem: Problem, q_r: np.ndarray, breakdown: float | None
+               ) -> tuple[IkResult, MlccResult | None]:
+    """The best seed's IK and its MLCC recomputed here (with the capacity breakdown if asked)."""
+    payload, _, search = problem.resolved()
+    ik, tracker = problem.solve_seed(q_r)
+    if tracker is None:
+        return ik, None
+    if breakdown is not None:
+        return ik, evaluate_capacity(tracker, payload, search, breakdown)
+    return ik, evaluate_mlcc(tracker, payload, search)
+
+
+class _SwarmMap:
+    """``map_fn`` of the swarm: one generation through the executor, bit-identical seeds once.
+
+    ``stats``: line-search evaluations (``mlcc``), IK failures (``ik_fail``) and cache hits.
+    """
+
+    def __init__(self, executor: Executor, cancel: Callable[[], bool] | None,
+                 cache: bool) -> None:
+        self.ex, self.cancel, self.cache = executor, cancel, cache
+        self.seen: dict[bytes, SeedEvaluation] = {}
+        self.stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
+
+    def __call__(self, fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
+        keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
+        todo: dict[bytes, np.ndarray] = {}
+        for k, x in zip(keys, xs, strict=True):
+            if not (self.cache and k in self.seen) and k not in todo:
+                todo[k] = x
+        outs = self.ex.map(fn, list(todo.values()), self.cancel)
+        fresh = dict(zip(todo, outs, strict=True))
+        for out in outs:
+            self.stats['mlcc'] += out.mlcc_evaluations
+        self.stats['hits'] += len(xs) - len(todo)
+        if self.cache:
+            self.seen.update(fresh)
+        results = [fresh[k] if k in fresh else self.seen[k] for k in keys]
+        self.stats['ik_fail'] += sum(not r.ik_ok for r in results)
+        return [r.fitness for r in results]
 
 
 @dataclass
@@ -140,15 +175,17 @@ class OptimizationResult:
 
 
 def optimize_initial_configuration(
-        scenario_name_or_path: str | os.PathLike,
+        problem: Problem | Any,
         settings: PsoSettings | Mapping[str, Any] | None = None,
         executor: Executor | None = None, callback: ProgressCallback | None = None, *,
         minimize: bool = False, bounds: tuple[Sequence[float], Sequence[float]] | None = None,
-        task_overrides: Mapping[str, Any] | None = None, cache: bool = True,
+        cache: bool = True,
         cancel: Callable[[], bool] | None = None,
         breakdown: float | None = None) -> OptimizationResult:
     """Search the seed q_r whose IK configuration q_ini has the largest MLCC (Section 4).
 
+    ``problem``: a :class:`~ffsm_analysis.scenario.problem.Problem` (a scenario: its default
+    problem).
     ``settings``: a :class:`PsoSettings`, or a mapping applied over the scenario's ``pso``
     section (None: that section as is).  ``bounds`` defaults to the joint limits
     [q_min, q_max].  ``executor.map`` evaluates each generation (default: serial); results do
@@ -161,8 +198,8 @@ def optimize_initial_configuration(
     (:func:`ffsm_analysis.capacity.breakdown.evaluate_capacity`).
     """
     t0 = time.perf_counter()
-    key = scenario_key(scenario_name_or_path)
-    sc = cached_scenario(key)
+    problem = as_problem(problem)
+    sc = problem.scenario()
     if isinstance(settings, PsoSettings):
         st = settings.validated()
     else:
@@ -172,52 +209,21 @@ def optimize_initial_configuration(
     lo, hi = check_bounds(lo, hi)
     if lo.size != n:
         raise ValueError(f'bounds: expected {n} joint angles, got {lo.size}')
-    problem = Problem.from_overrides(key, task_overrides).validate()
-    fit = SeedFitness(problem, bool(minimize))
+    fit = SeedFitness(problem.validate(), bool(minimize))
     ex = executor or SerialExecutor()
 
-    seen: dict[bytes, SeedEvaluation] = {}
-    stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
-
-    def map_fn(fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
-        keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
-        todo: dict[bytes, np.ndarray] = {}
-        for k, x in zip(keys, xs, strict=True):
-            if not (cache and k in seen) and k not in todo:
-                todo[k] = x
-        outs = ex.map(fn, list(todo.values()), cancel)
-        fresh = dict(zip(todo, outs, strict=True))
-        for out in outs:
-            stats['mlcc'] += out.mlcc_evaluations
-        stats['hits'] += len(xs) - len(todo)
-        if cache:
-            seen.update(fresh)
-        results = [fresh[k] if k in fresh else seen[k] for k in keys]
-        stats['ik_fail'] += sum(not r.ik_ok for r in results)
-        return [r.fitness for r in results]
+    map_fn = _SwarmMap(ex, cancel, cache)
+    stats = map_fn.stats
 
     def progress(k: int, f: float, evals: int, elapsed: float) -> Any:
         return callback(k, lambda_of_fitness(f, minimize), evals, elapsed) if callback else None
 
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
-    payload, _, search = problem.resolved()
-    if pr.generations_done:
-        ik, tracker = problem.solve_seed(pr.x_best)
-        if tracker is None:
-            mlcc = None
-        elif breakdown is not None:
-            mlcc = evaluate_capacity(tracker, payload, search, breakdown)
-        else:
-            mlcc = evaluate_mlcc(tracker, payload, search)
-    else:                                # canceled before the first generation was complete
-        ik, mlcc = None, None
-    if mlcc is None:
-        lam = math.nan
-    elif not mlcc.competent and minimize:
-        lam = math.nan
-    else:
-        lam = float(mlcc.lambda_max)
+    # canceled before the first generation was complete: no best seed
+    ik, mlcc = _best_mlcc(problem, pr.x_best, breakdown) if pr.generations_done else (None, None)
+    lam = (math.nan if mlcc is None or (not mlcc.competent and minimize)
+           else float(mlcc.lambda_max))
     return OptimizationResult(
         q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik is not None and ik.success else None,
         mlcc=mlcc,
@@ -226,4 +232,4 @@ def optimize_initial_configuration(
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
         generations_done=pr.generations_done, canceled=pr.canceled, minimize=bool(minimize),
         fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
-        settings=st, scenario=str(key))
+        settings=st, scenario=problem.label())
