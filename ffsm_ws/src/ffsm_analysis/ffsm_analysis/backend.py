@@ -80,10 +80,11 @@ class RunSource(Protocol):
 class RunData:
     """The mutable state of a tracker's runs (crocoddyl's ``Data``; one run at a time).
 
-    ``model`` is a private copy of the system's model (built once, 50-100 us): each run writes
-    its fused last link there (:meth:`fuse`), never into ``system.model``.  ``data`` is its
-    ``pin.Data``; ``compiled`` holds what the compiled kernel keeps between runs (its motion
-    workspace on ``model`` and its constraint checks), built by the kernel on first use.
+    ``model`` is a private copy of the system's model (built once, ~10 us): each run writes its
+    fused last link there (:meth:`fuse`), never into ``system.model``.  ``data`` is its
+    ``pin.Data`` (built on first use, by the Python loop); ``compiled`` holds what the compiled
+    kernel keeps between runs (its motion workspace on ``model`` and its constraint checks),
+    built by the kernel on first use.
     Pickling keeps only the shared model (a reference the pickle shares with the system) and
     builds the rest again, so trackers stay picklable and small.
     """
@@ -91,9 +92,16 @@ class RunData:
     def __init__(self, system: FreeFloatingManipulator) -> None:
         self.system = system
         self.model = system.model.copy()
-        self.data = self.model.createData()
         self.last_joint = system.last_joint
         self.compiled: object | None = None
+        self._data: pin.Data | None = None
+
+    @property
+    def data(self) -> pin.Data:
+        """The ``pin.Data`` of ``model`` (built on first use: compiled runs keep their own)."""
+        if self._data is None:
+            self._data = self.model.createData()
+        return self._data
 
     def __reduce__(self) -> tuple:
         return RunData, (self.system,)

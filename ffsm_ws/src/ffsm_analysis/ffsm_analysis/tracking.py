@@ -312,13 +312,22 @@ class TrajectoryTracker:
             PoseTracking(system, self.path, task.feedback_gain) if mode == TrackingMode.POSE
             else PositionAndBaseAttitude(system, self.path, task.feedback_gain, task.tracked,
                                          base_rot, base_w))
-        # The runs' mutable state (a private model copy with the fused payload, its pin.Data,
-        # the compiled kernel's workspace): the shared system.model is never written by a run.
-        self.run_data = RunData(system)
+        self._run_data: RunData | None = None
         self.python_loop = PythonLoop(self)
         frame = system.model.frames[system.ee_id]
         self._ee_rot = frame.placement.rotation.copy()
         self._ee_pos = frame.placement.translation.copy()
+
+    @property
+    def run_data(self) -> RunData:
+        """The runs' mutable state (:class:`~ffsm_analysis.backend.RunData`; built on first use).
+
+        A private model copy with the run's fused payload, its pin.Data and the compiled
+        kernel's workspace: the shared ``system.model`` is never written by a run.
+        """
+        if self._run_data is None:
+            self._run_data = RunData(self.system)
+        return self._run_data
 
     def run_spec(self, payload: Payload | None = None, lam: float = 0.0,
                  early_exit: bool = True,
@@ -501,6 +510,9 @@ class _LoopRun:
         self.checker = _BlockChecker(tracker, k_tot)
         self.ee_pose = self.checker.ee_pose                   # filled when the EE error is checked
         self.rows = tracker.rows
+        self.closed_loop = tracker.rows.closed_loop
+        self.vel_d, self.ee_id = spec.path.velocity, spec.system.ee_id
+        self.potrf, self.potrs = lapack.dpotrf, lapack.dpotrs
         self.resolve = None if spec.redundancy == 'min_norm' else tracker.redundancy.resolve
         self.drift = spec.momentum is not None
         # --- issue #22: wheels (attitude_control.py); None for the paper's free-floating base.
@@ -522,9 +534,10 @@ class _LoopRun:
         q = np.array(spec.q0, dtype=float)
         violation = None
         done = block_start = 0
+        qfull, sample = self.qfull, self.sample
         for i in range(k_tot):
-            self.qfull[i] = q
-            v = self.sample(i, q)
+            qfull[i] = q
+            v = sample(i, q)
             if v is None:
                 violation = Violation(ConstraintKind.SINGULARITY, -1, spec.path.times[i],
                                       math.nan, math.nan)
@@ -564,9 +577,9 @@ class _LoopRun:
         Stores v_i, M_i and h_i (block rows) and the wheel momentum and EE pose where needed.
         """
         model, data, g_map = self.model, self.data, self.g_map
-        potrf, potrs = lapack.dpotrf, lapack.dpotrs
+        potrf, potrs = self.potrf, self.potrs
         m = pin.crba(model, data, q)
-        jac = pin.computeFrameJacobian(model, data, q, self.spec.system.ee_id, LWA)
+        jac = pin.computeFrameJacobian(model, data, q, self.ee_id, LWA)
         # (1) J* and J_bm (Eqs. 3-4) through the Cholesky factor of H_b.
         c_b, info = potrf(m[:6, :6], lower=1)
         if info != 0:
@@ -578,10 +591,10 @@ class _LoopRun:
             hold_base_map(m, g_map[:6])                   # w_b = 0: linear rows only
         j_star = jac @ g_map                              # J* = J_m + J_b J_bm
         rows = self.rows
-        if rows.closed_loop:
+        if self.closed_loop:
             a, b = rows.rows(i, q, j_star, g_map[:6], data)
         else:
-            a, b = j_star, self.spec.path.velocity[i]
+            a, b = j_star, self.vel_d[i]
         if self.drift:
             # Non-zero momentum: v_b = J_bm qdot + v_drift with H_b v_drift = h (base frame).
             v_drift = self.tracker._drift_twist(q, c_b, pin.centerOfMass(model, data, q), m,
@@ -599,31 +612,32 @@ class _LoopRun:
             v = g_map @ self.resolve(a.T @ y, a, m, g_map[:6])
         if self.drift:
             v[:6] += v_drift
-        self.store(i, q, m, v)
-        return v
-
-    def store(self, i: int, q: np.ndarray, m: np.ndarray, v: np.ndarray) -> None:
-        """Keep sample i: v_i, the wheels' h_w (issue #22), M_i, the EE pose, h_i."""
-        model, data = self.model, self.data
         self.v_arr[i] = v
-        ctrl = self.ctrl
         if ctrl is not None:
-            if ctrl.holds:
-                self.h_w[i] = hold_wheel_momentum(
-                    m, v, self.tracker._local_angular_momentum(q, model, data))
-            else:                                     # PD law: h_w(t_{i+1}) from the state at t_i
-                self.h_w[i] = self.h_next
-                self.h_next = ctrl.step(self.h_next, self.tracker._attitude_error(q), v[3:6],
-                                        self.spec.dt)
+            self.wheels(i, q, m, v)
         row = i % CHECK_BLOCK
         self.m_blk[row] = m
         if self.ee_pose is not None:
-            sysm = self.spec.system
-            omi = data.oMi[sysm.last_joint]
-            self.ee_pose[0][i] = omi.translation + omi.rotation @ self.tracker._ee_pos
-            self.ee_pose[1][i] = omi.rotation @ self.tracker._ee_rot
+            self.keep_ee_pose(i)
         self.h_blk[row] = pin.nonLinearEffects(model, data, q, v)
+        return v
 
+    def wheels(self, i: int, q: np.ndarray, m: np.ndarray, v: np.ndarray) -> None:
+        """The wheels' momentum h_w at sample i (issue #22): attitude hold or the PD law."""
+        ctrl = self.ctrl
+        if ctrl.holds:
+            self.h_w[i] = hold_wheel_momentum(
+                m, v, self.tracker._local_angular_momentum(q, self.model, self.data))
+        else:                                         # PD law: h_w(t_{i+1}) from the state at t_i
+            self.h_w[i] = self.h_next
+            self.h_next = ctrl.step(self.h_next, self.tracker._attitude_error(q), v[3:6],
+                                    self.spec.dt)
+
+    def keep_ee_pose(self, i: int) -> None:
+        """The end-effector pose at sample i (from the last crba's kinematics)."""
+        omi = self.data.oMi[self.spec.system.last_joint]
+        self.ee_pose[0][i] = omi.translation + omi.rotation @ self.tracker._ee_pos
+        self.ee_pose[1][i] = omi.rotation @ self.tracker._ee_rot
 
 CHECK_BLOCK = 32
 
