@@ -98,7 +98,10 @@ def assert_same_run(a, b):
         assert np.allclose(x, y, rtol=0.0, atol=1e-9 * scale), f.quantity
 
 
-@pytest.mark.parametrize('mode', list(MODES))
+# The fast lane keeps pose tracking (the kernel's mode) for every family; the other modes, where
+# the contract is the named fallback plus the reference physics, run in `make test` (slow tier).
+@pytest.mark.parametrize('mode', [m if m == 'pose' else pytest.param(m, marks=pytest.mark.slow)
+                                  for m in MODES])
 @pytest.mark.parametrize('family', FAMILY_SETS)
 @pytest.mark.parametrize('backend', ('python', 'compiled'))
 def test_backend_contract(sc, backend, family, mode):
