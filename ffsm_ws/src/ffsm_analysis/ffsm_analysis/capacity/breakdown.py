@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -29,6 +29,10 @@ import pinocchio as pin
 from ffsm_analysis.capacity.mlcc import Binding, Evaluation, SearchSettings, repeated_line_search
 from ffsm_analysis.model.free_floating import LWA
 from ffsm_analysis.motion.constraints import Constraint, ConstraintKind
+
+if TYPE_CHECKING:
+    from ffsm_analysis.model.payload import Payload
+    from ffsm_analysis.motion.tracking import TrajectoryTracker
 
 
 @dataclass(frozen=True)
@@ -62,8 +66,8 @@ class _Outcome:
 class _RunCache:
     """Complete runs by lambda, reduced to what the per-family searches read."""
 
-    tracker: Any
-    payload: Any
+    tracker: TrajectoryTracker
+    payload: Payload
     families: list[Constraint]
     cancel: Any = None
     runs: dict[float, dict[str, _Outcome]] = field(default_factory=dict)
@@ -93,7 +97,8 @@ class _RunCache:
         return out
 
 
-def family_capacities(tracker: Any, payload: Any, settings: SearchSettings | None = None,
+def family_capacities(tracker: TrajectoryTracker, payload: Payload,
+                      settings: SearchSettings | None = None,
                       cancel: Any = None) -> list[FamilyCapacity]:
     """Per constraint family: the MLCC with only that family checked (Section 3.3's search).
 
@@ -133,7 +138,8 @@ def binding_family(capacities: list[FamilyCapacity]) -> FamilyCapacity | None:
     return min(binding, key=lambda c: c.lambda_limit) if binding else None
 
 
-def singular_values(tracker: Any, res: Any, payload: Any, lam: float) -> np.ndarray:
+def singular_values(tracker: TrajectoryTracker, res: Any, payload: Payload,
+                    lam: float) -> np.ndarray:
     """(k,) smallest singular value of J* (Eq. 3, rows [v; w] in m/s and rad/s) per sample.
 
     Computed from the recorded states with the payload fused at ``lam`` (it changes H_b, H_bm
@@ -168,7 +174,7 @@ class SingularityReport:
     upper_time: float = math.nan
 
 
-def singularity_report(tracker: Any, payload: Any, motion: Any, lam: float,
+def singularity_report(tracker: TrajectoryTracker, payload: Payload, motion: Any, lam: float,
                        upper: Any | None, upper_lam: float, threshold: float
                        ) -> SingularityReport:
     """sigma_min(J*) of the motion at lambda_max and of the infeasible run above it.
@@ -206,7 +212,8 @@ def singularity_binding(binding: Binding, report: SingularityReport) -> Binding:
 DEFAULT_NEAR_SINGULAR = 1e-2    # sigma_min(J*) threshold (node parameter near_singular_threshold)
 
 
-def evaluate_capacity(tracker: Any, payload: Any, settings: SearchSettings | None = None,
+def evaluate_capacity(tracker: TrajectoryTracker, payload: Payload,
+                      settings: SearchSettings | None = None,
                       near_singular_threshold: float = DEFAULT_NEAR_SINGULAR,
                       cancel: Any = None) -> Any:
     """The MLCC (:func:`ffsm_analysis.capacity.mlcc.evaluate_mlcc`) with its capacity breakdown.

@@ -22,12 +22,17 @@ from collections.abc import Callable, Sequence
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_capacity
 from ffsm_analysis.capacity.mlcc import MlccResult, SearchSettings
 from ffsm_analysis.motion.tracking import TrackingTask, TrajectoryTracker
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+
+if TYPE_CHECKING:
+    from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+    from ffsm_analysis.model.payload import Payload
+    from ffsm_analysis.motion.constraints import ConstraintLimits
 
 
 def time_scaled(task: TrackingTask, duration: float) -> TrackingTask:
@@ -69,7 +74,8 @@ class DurationCapacity:
     result: MlccResult
 
 
-def capacity_vs_duration(system: Any, task: TrackingTask, limits: Any, payload: Any,
+def capacity_vs_duration(system: FreeFloatingManipulator, task: TrackingTask,
+                         limits: ConstraintLimits, payload: Payload,
                          durations: Sequence[float], search: SearchSettings | None = None,
                          near_singular: float = DEFAULT_NEAR_SINGULAR,
                          cancel: Callable[[], bool] | None = None) -> list[DurationCapacity]:
@@ -101,7 +107,8 @@ class MinimumDuration:
     binding: Any = None
 
 
-def minimum_duration(system: Any, task: TrackingTask, limits: Any, payload: Any, lam: float,
+def minimum_duration(system: FreeFloatingManipulator, task: TrackingTask,
+                     limits: ConstraintLimits, payload: Payload, lam: float,
                      t_min: float, t_max: float,
                      cancel: Callable[[], bool] | None = None) -> MinimumDuration:
     """Bisection on the duration, on the control grid, for the shortest feasible timing.

@@ -25,10 +25,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 import math
 import time
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ffsm_analysis.model.payload import check_coefficient
 from ffsm_analysis.motion.constraints import Binding, ConstraintKind, index_name
+
+if TYPE_CHECKING:
+    from ffsm_analysis.model.payload import Payload
+    from ffsm_analysis.motion.tracking import TrajectoryTracker
 
 
 @dataclass
@@ -187,7 +191,7 @@ class MlccResult:
         return text
 
 
-def evaluate_mlcc(tracker: Any, payload: Any,
+def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
                   settings: SearchSettings | None = None,
                   complete_motion: bool = True,
                   cancel: Callable[[], bool] | None = None) -> MlccResult:
@@ -247,7 +251,7 @@ def evaluate_mlcc(tracker: Any, payload: Any,
         lambda_upper=(settings or SearchSettings()).lambda_upper)
 
 
-def check_feasibility(tracker: Any, payload: Any, lam: float,
+def check_feasibility(tracker: TrajectoryTracker, payload: Payload, lam: float,
                       cancel: Callable[[], bool] | None = None) -> Any:
     """Feasibility of one known payload with full constraint margins.
 

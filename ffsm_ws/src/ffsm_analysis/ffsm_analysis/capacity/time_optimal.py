@@ -42,7 +42,7 @@ import dataclasses
 from dataclasses import dataclass
 import logging
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,6 +55,11 @@ from ffsm_analysis.motion.tracking import (
     TrajectoryTracker,
 )
 from ffsm_analysis.motion.trajectory import MAX_SAMPLES, EeTrajectory, TaskError
+
+if TYPE_CHECKING:
+    from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+    from ffsm_analysis.model.payload import Payload
+    from ffsm_analysis.motion.constraints import ConstraintLimits
 
 DEFAULT_GRID_POINTS = 1000     # capped at the reference run's samples (all of them by default)
 MIN_GRID_POINTS = 10
@@ -75,7 +80,7 @@ class FreeFloatingDynamics:
     the dynamics in base coordinates are invariant to it), so the base is kept at the identity.
     """
 
-    def __init__(self, system: Any) -> None:
+    def __init__(self, system: FreeFloatingManipulator) -> None:
         self.system = system
         self.n = system.n
 
@@ -200,7 +205,7 @@ def _tightened(lo: np.ndarray, hi: np.ndarray, f: float) -> np.ndarray:
     return np.c_[lo + (1.0 - f) * np.abs(lo), hi - (1.0 - f) * np.abs(hi)]
 
 
-def _solve_topp(dyn: FreeFloatingDynamics, path: Any, grid: np.ndarray, limits: Any,
+def _solve_topp(dyn: FreeFloatingDynamics, path: Any, grid: np.ndarray, limits: ConstraintLimits,
                 f: float) -> tuple[np.ndarray, np.ndarray] | None:
     """``(sd, sdd)`` on ``grid`` from TOPP-RA (rest to rest), None if uncontrollable."""
     import toppra.algorithm as algo
@@ -251,7 +256,7 @@ def _base_rate_bound(dyn: FreeFloatingDynamics, w_max: float) -> Any:
 
 
 def _utilization(dyn: FreeFloatingDynamics, path: Any, grid: np.ndarray, sd: np.ndarray,
-                 sdd: np.ndarray, limits: Any) -> np.ndarray:
+                 sdd: np.ndarray, limits: ConstraintLimits) -> np.ndarray:
     """Per grid point: the largest |value| / limit over joint rates, torques and base rate."""
     q, dq, ddq = path(grid), path(grid, 1), path(grid, 2)
     acc = np.r_[sdd, sdd[-1:]]                      # segment i's sdd at its start point
@@ -292,14 +297,14 @@ def _timed_trajectory(ref: TrajectoryTracker, idx: np.ndarray, sd: np.ndarray,
     return traj, total, topp
 
 
-def time_optimal_timing(system: Any, task: TrackingTask, limits: Any, payload: Any, lam: float,
+def time_optimal_timing(system: FreeFloatingManipulator, task: TrackingTask,
+                        limits: ConstraintLimits, payload: Payload, lam: float,
                         settings: TimeOptimalSettings | None = None,
                         cancel: Callable[[], bool] | None = None) -> TimeOptimalResult:
     """Time-optimal timing of ``task``'s path at payload coefficient ``lam`` (rest to rest).
 
-    ``limits`` are validated :class:`ConstraintLimits` of the system; joint torque limits must be
-    finite (they bound the accelerations).  Raises :class:`TaskError` naming the field for bad
-    inputs (``payload_lambda``, ``task.mode``, ``grid_points``, an empty path, ...).
+    ``limits``: validated, with finite torque limits (they bound the accelerations).  Raises
+    :class:`TaskError` naming the field (``payload_lambda``, ``task.mode``, an empty path, ...).
     """
     st = (settings or TimeOptimalSettings()).validated()
     _check_inputs(task, lam)
