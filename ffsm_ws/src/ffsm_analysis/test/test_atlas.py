@@ -7,6 +7,8 @@ cell inputs on the same machine give the same floats (that is what resume relies
 
 import json
 import math
+import os
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -314,3 +316,135 @@ def test_a_shell_atlas_with_breakdown_stores_the_family_limits_of_every_cell(tmp
     assert r.summary['figures'] == []                            # no plane to slice in a shell
     manifest = json.loads((tmp_path / 'shell' / 'atlas.json').read_text())
     assert manifest['breakdown'] and manifest['grid']['kind'] == 'shell'
+
+
+# --- the store as untrusted input (issue #31, lower findings) --------------------------------
+TINY = GoalGrid('box', (-0.5, 0.0, 0.0), (0.5, 0.0, 0.0), (3, 1, 1))       # 3 goals x A
+
+
+def tiny_spec():
+    return small_spec(grid=TINY, configurations=('A',))
+
+
+@pytest.fixture(scope='module')
+def tiny_atlas(tmp_path_factory):
+    out = tmp_path_factory.mktemp('tiny') / 'full'
+    run_atlas(tiny_spec(), out, chunk_size=1)
+    return out, read_atlas(out)
+
+
+def test_cell_counts_are_exact_integers_that_never_wrap():
+    # [2**21] * 3 goals: 2**63, which a numpy int64 product wraps to -2**63 (under any bound).
+    big = GoalGrid('box', (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (2 ** 21,) * 3)
+    assert big.size == 2 ** 63 and type(big.size) is int
+    with pytest.raises(AtlasError, match=f'{2 ** 63} goals exceed the bound 100000'):
+        big.validated(max_goals=100000)
+    assert GoalGrid('box', points=(2 ** 32, 2 ** 32, 1)).size == 2 ** 64
+
+
+def _manifest(out, text):
+    (out / 'atlas.json').unlink()
+    (out / 'atlas.json').write_text(text)
+
+
+def _copy_store(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize('text, words', [
+    ('[99]', 'JSON list, not the manifest object'),
+    ('{"version": 1, "cells_digest": "x", "chunk_size": "3", "n_cells": 3}',
+     'chunk_size must be a int'),
+    ('{"version": 1, "cells_digest": "x", "chunk_size": 0, "n_cells": 3}', 'chunk_size must be'),
+    ('{"version": 1, "cells_digest": 7, "chunk_size": 1, "n_cells": 3}', 'cells_digest must be'),
+    ('{"version": true, "cells_digest": "x", "chunk_size": 1, "n_cells": 3}', 'version must be'),
+    ('{"version": 1, "cells_digest": ' * 1, 'not a JSON manifest'),
+    ('[' * 100000 + ']' * 100000, 'not a JSON manifest'),
+])
+def test_a_malformed_manifest_is_refused_naming_the_reason(tiny_atlas, tmp_path, text, words):
+    out = _copy_store(tiny_atlas[0], tmp_path / 'store')
+    _manifest(out, text)
+    with pytest.raises(AtlasError, match=re.escape(words)):
+        run_atlas(tiny_spec(), out, resume=True)
+
+
+def test_a_manifest_that_is_a_fifo_a_device_or_a_link_is_refused_without_blocking(
+        tiny_atlas, tmp_path):
+    import threading
+
+    out = _copy_store(tiny_atlas[0], tmp_path / 'store')
+    secret = tmp_path / 'secret.json'
+    secret.write_text((out / 'atlas.json').read_text())
+    cases = {'fifo': lambda p: os.mkfifo(p), 'device': lambda p: p.symlink_to('/dev/zero'),
+             'link': lambda p: p.symlink_to(secret)}
+    for kind, make in cases.items():
+        (out / 'atlas.json').unlink()
+        make(out / 'atlas.json')
+        caught = []
+
+        def resume(caught=caught):
+            try:
+                run_atlas(tiny_spec(), out, resume=True)
+            except Exception as exc:      # noqa: BLE001 - recorded and checked below
+                caught.append(exc)
+
+        t = threading.Thread(target=resume, daemon=True)
+        t.start()
+        t.join(30)
+        if t.is_alive():                  # unblock the reader so the test run can go on
+            with open(out / 'atlas.json', 'wb'):
+                pass
+            t.join(5)
+            pytest.fail(f'{kind}: reading the manifest blocked')
+        assert len(caught) == 1 and isinstance(caught[0], AtlasError), (kind, caught)
+        assert 'not a regular file' in str(caught[0]), (kind, caught[0])
+
+
+def test_chunks_of_another_chunking_are_never_merged(tiny_atlas, tmp_path):
+    src, full = tiny_atlas
+    out = _copy_store(src, tmp_path / 'store')
+    assert len(list((out / 'cells').glob('chunk-*.parquet'))) == 3       # chunk_size 1
+    manifest = json.loads((out / 'atlas.json').read_text())
+    manifest['chunk_size'] = 3                                            # chunking changed
+    (out / 'atlas.json').write_text(json.dumps(manifest))
+    r = run_atlas(tiny_spec(), out, resume=True)
+    assert r.chunk_size == 3 and r.cells_done == 3
+    table = read_atlas(out)
+    assert table.num_rows == 3 and table.column('cell').to_pylist() == [0, 1, 2]
+    assert same_cells(table, full)
+    assert len(list((out / 'cells').glob('chunk-*.parquet'))) == 1
+    assert json.loads((out / 'summary.json').read_text())['cells'] == 3
+
+
+def test_a_full_disk_is_a_clear_error_that_leaves_no_partial_chunk(tiny_atlas, tmp_path,
+                                                                   monkeypatch):
+    import errno
+
+    out = tmp_path / 'full-disk'
+    real_write, state = os.write, {'chunks': 0}
+    original = AtlasStore.write_chunk
+
+    def write_chunk(self, name, rows):
+        state['chunks'] += 1
+        return original(self, name, rows)
+
+    def write(fd, data):
+        if state['chunks'] >= 2:                       # the second chunk hits a full disk
+            raise OSError(errno.ENOSPC, 'No space left on device')
+        return real_write(fd, data)
+
+    monkeypatch.setattr(AtlasStore, 'write_chunk', write_chunk)
+    monkeypatch.setattr(os, 'write', write)
+    with pytest.raises(AtlasError, match=r'the disk is full; 1 of 3 cells stored') as info:
+        run_atlas(tiny_spec(), out, chunk_size=1)
+    monkeypatch.undo()
+    assert isinstance(info.value, ValueError)           # a node answers INVALID_REQUEST (1)
+    assert 'cells/chunk-000001' in str(info.value)
+    left = sorted(p.name for p in (out / 'cells').iterdir())
+    assert len(left) == 1 and left[0].startswith('chunk-000000-'), left   # no .tmp-* file
+    assert not (out / 'summary.json').exists()
+    r = run_atlas(tiny_spec(), out, resume=True)        # space freed: resume finishes it
+    assert r.cells_computed == 2 and same_cells(read_atlas(out), tiny_atlas[1])

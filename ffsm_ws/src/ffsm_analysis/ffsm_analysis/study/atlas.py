@@ -26,12 +26,14 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Mapping, Sequence
 import contextlib
 from dataclasses import asdict, dataclass, field
+import errno
 import hashlib
 import io
 import json
 import math
 import os
 from pathlib import Path
+import stat
 import time
 from typing import Any
 
@@ -45,7 +47,7 @@ from ffsm_analysis.scenario.parallel import (
     scenario_key,
 )
 from ffsm_analysis.scenario.problem import Problem, as_problem
-from ffsm_analysis.study.outputs import OutputTarget, _open_dir, _walk
+from ffsm_analysis.study.outputs import OutputPathError, OutputTarget, _open_dir, _walk
 from ffsm_analysis.study.serialization import jsonable
 
 GRID_KINDS = ('box', 'shell')
@@ -53,10 +55,15 @@ TARGET_CHUNK_S = 2.0          # seconds of work per engine task (dask costs ~15 
 STORE_VERSION = 1
 MANIFEST = 'atlas.json'
 CELLS = 'cells'
+MAX_MANIFEST_BYTES = 64 << 20   # a manifest lists the configurations: kilobytes, not gigabytes
 
 
 class AtlasError(ValueError):
     """A bad atlas spec or store; the message names the field."""
+
+
+class AtlasWriteError(AtlasError):
+    """A store file could not be written (disk full, I/O error); nothing partial was left."""
 
 
 # --- the grid --------------------------------------------------------------------------------
@@ -118,8 +125,8 @@ class GoalGrid:
     @property
     def size(self) -> int:
         """Number of goal positions."""
-        if self.kind == 'box':
-            return int(np.prod(self.points))
+        if self.kind == 'box':      # Python ints: a numpy int64 product wraps ([2**21] * 3)
+            return math.prod(int(p) for p in self.points)
         return len(self.radii) * int(self.directions)
 
     def offsets(self) -> np.ndarray:
@@ -385,6 +392,100 @@ def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration
 
 
 # --- the store -------------------------------------------------------------------------------
+_MANIFEST_TYPES = {'version': int, 'cells_digest': str, 'chunk_size': int, 'n_cells': int}
+
+
+def read_manifest(fd_dir: int, where: Path) -> dict[str, Any] | None:
+    """``atlas.json`` in the folder ``fd_dir`` (shown as ``where``), checked; None when absent.
+
+    Only a regular file is read (a FIFO, device or symbolic link is refused before it is
+    opened, and it is opened non-blocking, so nothing can hang the reader); it must be a JSON
+    object of this store version with an integer ``chunk_size`` >= 1 and the cells' digest.
+    Anything else is an :class:`AtlasError` naming the file and the reason.
+    """
+    path = where / MANIFEST
+    try:
+        st = os.stat(MANIFEST, dir_fd=fd_dir, follow_symlinks=False)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise AtlasError(f'output: {path} cannot be read ({exc.strerror or exc})') from exc
+    if not stat.S_ISREG(st.st_mode):
+        raise AtlasError(f'output: {path} is not a regular file (a symbolic link, FIFO or '
+                         'device); refused')
+    if st.st_size > MAX_MANIFEST_BYTES:
+        raise AtlasError(f'output: {path} has {st.st_size} bytes, more than a manifest '
+                         f'({MAX_MANIFEST_BYTES}); refused')
+    try:
+        fd = os.open(MANIFEST, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC,
+                     dir_fd=fd_dir)
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):      # swapped since the stat
+                raise AtlasError(f'output: {path} is not a regular file; refused')
+            with os.fdopen(os.dup(fd), 'rb') as f:
+                raw = f.read(MAX_MANIFEST_BYTES + 1)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise AtlasError(f'output: {path} cannot be read ({exc.strerror or exc})') from exc
+    return _checked_manifest(raw, path)
+
+
+def _checked_manifest(raw: bytes, path: Path) -> dict[str, Any]:
+    """The manifest's JSON object with the types run_atlas relies on (``AtlasError`` if not)."""
+    try:
+        manifest = json.loads(raw.decode('utf-8'))
+    except (ValueError, RecursionError) as exc:
+        raise AtlasError(f'output: {path} is not a JSON manifest ({str(exc)[:200]})') from exc
+    if not isinstance(manifest, dict):
+        raise AtlasError(f'output: {path} holds a JSON {type(manifest).__name__}, not the '
+                         'manifest object; refused')
+    for key, kind in _MANIFEST_TYPES.items():
+        value = manifest.get(key)
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise AtlasError(f'output: {path}: {key} must be a {kind.__name__}, got '
+                             f'{str(value)[:80]!r}; refused')
+    if manifest['version'] != STORE_VERSION:
+        raise AtlasError(f"output: {path}: store version {manifest['version']}, this is "
+                         f'version {STORE_VERSION}; choose another output')
+    if manifest['chunk_size'] < 1 or manifest['n_cells'] < 0:
+        raise AtlasError(f"output: {path}: chunk_size must be >= 1 and n_cells >= 0, got "
+                         f"{manifest['chunk_size']}, {manifest['n_cells']}; refused")
+    return manifest
+
+
+def check_store(target: Any, resume: bool) -> dict[str, Any] | None:
+    """What a goal may be told before anything runs: the store's manifest, checked, or None.
+
+    ``target``: an :class:`~ffsm_analysis.study.outputs.OutputTarget` or a folder; nothing
+    is created.  An existing store without ``resume`` and an unreadable manifest are refused
+    (``AtlasError`` naming the reason), as :func:`run_atlas` would refuse them.
+    """
+    where = target.path if isinstance(target, OutputTarget) else Path(target)
+    try:
+        if isinstance(target, OutputTarget):
+            with _open_dir(target.root) as root_fd, _walk(root_fd, target.parts, target.field,
+                                                          create=False) as fd:
+                manifest = read_manifest(fd, where)
+        else:
+            fd = os.open(where, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+            try:
+                manifest = read_manifest(fd, where)
+            finally:
+                os.close(fd)
+    except (OSError, OutputPathError) as exc:
+        if isinstance(exc.__cause__ or exc, FileNotFoundError):
+            return None                  # the folder does not exist yet: a fresh store
+        if isinstance(exc, OutputPathError):
+            raise
+        raise AtlasError(f'output: {where} is not a folder or is a symbolic link '
+                         f'({exc.strerror or exc}); refused') from exc
+    if manifest is not None and not resume:
+        raise AtlasError(f'output: {where} holds an atlas already; resume it or choose '
+                         'another output')
+    return manifest
+
+
 class AtlasStore:
     """Output folder: ``atlas.json`` (manifest) and ``cells/chunk-NNNNNN-HASH.parquet``.
 
@@ -435,16 +536,23 @@ class AtlasStore:
             finally:
                 os.close(fd)
             os.replace(tmp, name, src_dir_fd=fd_dir, dst_dir_fd=fd_dir)
+        except OSError as exc:         # disk full, quota, I/O error: no partial file stays
+            with contextlib.suppress(OSError):
+                os.unlink(tmp, dir_fd=fd_dir)
+            what = 'the disk is full' if exc.errno in (errno.ENOSPC, errno.EDQUOT) else (
+                exc.strerror or str(exc))
+            raise AtlasWriteError(f'output: writing {folder / name} failed: {what}') from exc
         finally:
             os.close(fd_dir)
         return folder / name
 
     def manifest(self) -> dict[str, Any] | None:
-        """The manifest, or None for a fresh folder."""
-        p = self.path / MANIFEST
-        if not p.exists():
-            return None
-        return json.loads(p.read_text(encoding='utf-8'))
+        """The manifest, or None for a fresh folder (``AtlasError`` when it is not usable)."""
+        fd_dir = self._open(self.path)
+        try:
+            return read_manifest(fd_dir, self.path)
+        finally:
+            os.close(fd_dir)
 
     def write_manifest(self, manifest: Mapping[str, Any]) -> None:
         """Write ``atlas.json`` (atomically)."""
@@ -471,6 +579,18 @@ class AtlasStore:
                 pass
             except PermissionError:              # pragma: no cover - another user's process
                 continue
+            (self.cells_path / name).unlink(missing_ok=True)
+            removed += 1
+        return removed
+
+    def remove_foreign(self, names: set[str]) -> int:
+        """Delete chunk files that are not among ``names`` (those of the manifest's chunking).
+
+        A chunk of another chunking (a changed ``chunk_size``, or a store whose manifest was
+        replaced) holds cells that other chunks hold too: read together they would repeat rows.
+        """
+        removed = 0
+        for name in self.finished() - names:
             (self.cells_path / name).unlink(missing_ok=True)
             removed += 1
         return removed
@@ -561,6 +681,40 @@ def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
     return spec, confs, atlas_cells(spec, confs), failures
 
 
+def _prepare_store(store: AtlasStore, spec: AtlasSpec, confs: Sequence[Configuration],
+                   cells: Sequence[Cell], failures: int, resume: bool, chunk_size: int | None,
+                   task_seconds: float, ex: Executor) -> int:
+    """The chunk size of the store: its manifest's (resume), or a fresh manifest's."""
+    manifest = store.manifest()
+    digest = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()
+    if manifest is not None:
+        if not resume:
+            raise AtlasError(f'output: {store.path} holds an atlas already; resume it or '
+                             'choose another output')
+        if manifest['cells_digest'] != digest or manifest['n_cells'] != len(cells):
+            raise AtlasError(f'output: the atlas in {store.path} has other inputs (a different '
+                             'spec); choose another output')
+        store.remove_stale()
+        return int(manifest['chunk_size'])
+    if chunk_size is None:
+        cell_s = measure_cell_seconds(spec, confs, cells)
+        size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
+                              workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
+    else:
+        size = int(chunk_size)
+    chunk_bounds(len(cells), size)                          # validates size
+    store.write_manifest({
+        'version': STORE_VERSION, 'fingerprint': spec.fingerprint(), 'cells_digest': digest,
+        'n_cells': len(cells), 'chunk_size': size, 'ik_failures': failures,
+        'scenario': str(getattr(scenario_key(spec.scenario), 'scenario',
+                                scenario_key(spec.scenario)))[:300],
+        'grid': asdict(spec.grid),
+        'orientations': spec.orientations, 'breakdown': spec.breakdown,
+        'configurations': [asdict(c) for c in confs],
+        'task_overrides': jsonable(as_problem(spec.problem).overrides())})
+    return size
+
+
 def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
               *, resume: bool = False, chunk_size: int | None = None,
               progress: AtlasProgress | None = None, cancel: Callable[[], bool] | None = None,
@@ -570,44 +724,21 @@ def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
     A fresh folder gets a manifest with the spec fingerprint, the cells' hashes and the chunk
     size (``chunk_size``, default :func:`chunk_size_for` a measured cell and ``task_seconds``
     per task); an existing one is
-    refused unless ``resume``, and resumed only when its manifest matches the spec.  Chunks not
-    yet stored go to ``executor`` (default serial), one task each, and are stored as they
-    finish.  ``cancel()`` stops within one chunk (finished chunks stay stored).
+    refused unless ``resume``, and resumed only when its manifest matches the spec; chunk files
+    of another chunking are removed (their cells would repeat).  Chunks not yet stored go to
+    ``executor`` (default serial), one task each, and are stored as they finish.  ``cancel()``
+    stops within one chunk (finished chunks stay stored).  A write that fails (disk full) is an
+    :class:`AtlasWriteError` and leaves no partial file; what was stored stays resumable.
     """
     t0 = time.perf_counter()
     spec, confs, cells, failures = plan if plan is not None else plan_atlas(spec)
     ex = executor or SerialExecutor()
     store = AtlasStore(output)
-    manifest = store.manifest()
-    digest = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()
-    if manifest is not None:
-        if not resume:
-            raise AtlasError(f'output: {store.path} holds an atlas already; resume it or '
-                             'choose another output')
-        if manifest.get('cells_digest') != digest:
-            raise AtlasError(f'output: the atlas in {store.path} has other inputs (a different '
-                             'spec); choose another output')
-        size = int(manifest['chunk_size'])
-        store.remove_stale()
-    else:
-        if chunk_size is None:
-            cell_s = measure_cell_seconds(spec, confs, cells)
-            size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
-                                  workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
-        else:
-            size = int(chunk_size)
-        chunk_bounds(len(cells), size)                          # validates size
-        store.write_manifest({
-            'version': STORE_VERSION, 'fingerprint': spec.fingerprint(), 'cells_digest': digest,
-            'n_cells': len(cells), 'chunk_size': size, 'ik_failures': failures,
-            'scenario': str(getattr(scenario_key(spec.scenario), 'scenario',
-                                    scenario_key(spec.scenario)))[:300],
-            'grid': asdict(spec.grid),
-            'orientations': spec.orientations, 'breakdown': spec.breakdown,
-            'configurations': [asdict(c) for c in confs],
-            'task_overrides': jsonable(as_problem(spec.problem).overrides())})
+    size = _prepare_store(store, spec, confs, cells, failures, resume,
+                          chunk_size, task_seconds, ex)
     bounds = chunk_bounds(len(cells), size)
     names = [store.chunk_name(i, cells[a:b]) for i, (a, b) in enumerate(bounds)]
+    store.remove_foreign(set(names))            # another chunking's rows would repeat cells
     have = store.finished()
     todo = [i for i, n in enumerate(names) if n not in have]
     done = sum(b - a for i, (a, b) in enumerate(bounds) if names[i] in have)
@@ -625,6 +756,9 @@ def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
                 progress(done, len(cells), best, time.perf_counter() - t0, computed)
     except EvaluationCanceled:
         canceled = True
+    except AtlasWriteError as exc:
+        raise AtlasWriteError(f'{exc}; {done} of {len(cells)} cells stored (free space, then '
+                              'resume)') from exc
     summary: dict[str, Any] = {}
     if done == len(cells):
         table = store.read()
