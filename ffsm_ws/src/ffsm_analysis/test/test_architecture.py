@@ -112,7 +112,6 @@ def test_no_import_circles():
 # (``TrajectoryTracker.simulate``, once 134 lines, is split: tracking.PythonLoop / _LoopRun).
 MAX_FUNCTION_LINES = 60
 LONG_FUNCTIONS = {
-    ('study/atlas.py', 'run_atlas'): 71,
     ('scenario/config.py', 'build_system'): 83,
     ('scenario/config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,

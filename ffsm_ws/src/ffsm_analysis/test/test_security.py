@@ -84,6 +84,32 @@ def test_partial_outputs_never_look_complete(tmp_path):
     assert sorted(p.name for p in root.iterdir()) == ['run']
 
 
+
+def test_staging_folders_of_killed_writers_are_removed_at_the_next_start(tmp_path):
+    """A node killed inside ``OutputTarget.write`` leaves ``.partial-*``: the next one cleans."""
+    root = tmp_path / 'root'
+    root.mkdir()
+    dead = 2 ** 22 + 1                                    # > pid_max: no such process
+    old = time.time() - 86400.0                           # a day: abandoned (a write takes s)
+    made = {}
+    for name in (f'.partial-{dead}-ab12', '.partial-x7k2m9q0',          # killed; pre-pid name
+                 f'.partial-{os.getpid()}-live', f'.partial-{dead}-young'):
+        (root / name).mkdir()
+        (root / name / 'sweep_curves.csv').write_text('a,b\n')
+        made[name] = root / name
+    for name in (f'.partial-{dead}-ab12', '.partial-x7k2m9q0', f'.partial-{os.getpid()}-live'):
+        os.utime(made[name], (old, old))
+    (tmp_path / 'keep').mkdir()
+    (root / '.partial-link').symlink_to(tmp_path / 'keep')   # never followed, never removed
+    target = output_target(root, 'run')                    # a sweep's start
+    left = sorted(p.name for p in root.iterdir())
+    # the live writer (this process) and a young folder (maybe another PID namespace's) stay
+    assert left == sorted([f'.partial-{os.getpid()}-live', f'.partial-{dead}-young',
+                           '.partial-link', 'run']), left
+    assert (tmp_path / 'keep').is_dir()
+    target.write(lambda d: (d / 'sweep.json').write_text('{}'), last='sweep.json')
+    assert (target.path / 'sweep.json').is_file()
+
 def test_request_bounds():
     b = RequestBounds()
     assert b.max_workers >= 1                          # 0 resolves to the core count

@@ -10,7 +10,9 @@ while the work runs (issue #25, N4): the files are written into a private stagin
 (``mkdtemp``, mode 0700, a hidden ``.partial-*`` name no request can name) inside the root, then
 moved into the target folder, which is reached from the root component by component with
 ``O_NOFOLLOW`` and ``dir_fd`` (a symlink anywhere on the way is refused), the main file last.
-A failure removes the staging folder: partial outputs never look complete.
+A failure removes the staging folder: partial outputs never look complete.  A staging folder
+left by a killed process (``.partial-<pid>-*`` whose process is gone, or an older unnamed one)
+is removed when the next output is prepared in that root (:func:`remove_stale_staging`).
 """
 
 from __future__ import annotations
@@ -23,9 +25,13 @@ from pathlib import Path, PurePosixPath
 import re
 import shutil
 import tempfile
+import time
 
 _SEGMENT = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$')
 MAX_DEPTH = 4
+STAGING = '.partial-'
+STALE_STAGING_S = 300.0   # a staging folder lives for one write (seconds): older is abandoned
+_STAGING_PID = re.compile(r'^\.partial-(\d+)-')
 
 
 class OutputPathError(ValueError):
@@ -70,7 +76,7 @@ class OutputTarget:
         Returns the target folder.  Raises :class:`OutputPathError` when the target cannot be
         reached without following a symbolic link, or is not writable.
         """
-        staging = Path(tempfile.mkdtemp(prefix='.partial-', dir=self.root))
+        staging = Path(tempfile.mkdtemp(prefix=f'{STAGING}{os.getpid()}-', dir=self.root))
         try:
             produce(staging)
             names = sorted(os.listdir(staging), key=lambda n: (n == last, n))
@@ -85,6 +91,48 @@ class OutputTarget:
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         return self.path
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:             # another user's process: alive
+        return True
+    return True
+
+
+def remove_stale_staging(root: str | os.PathLike) -> int:
+    """Delete the staging folders in ``root`` whose writer is gone; returns how many.
+
+    A staging folder is named ``.partial-<pid>-*`` by :meth:`OutputTarget.write`; one whose
+    process no longer runs (a node killed mid-write), or one without a pid (written before the
+    pid was part of the name), is partial output that nothing will finish.  It must also be
+    older than ``STALE_STAGING_S`` (a writer in another PID namespace sharing the root looks
+    gone but is not that slow).  Only directories directly in ``root`` are touched, never
+    through a symbolic link.
+    """
+    removed = 0
+    now = time.time()
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return 0
+    for entry in entries:
+        if not entry.name.startswith(STAGING) or not entry.is_dir(follow_symlinks=False):
+            continue
+        m = _STAGING_PID.match(entry.name)
+        if m is not None and (int(m.group(1)) == os.getpid() or _process_alive(int(m.group(1)))):
+            continue
+        try:
+            if now - entry.stat(follow_symlinks=False).st_mtime < STALE_STAGING_S:
+                continue
+        except OSError:
+            continue
+        shutil.rmtree(entry.path, ignore_errors=True)
+        removed += 1
+    return removed
 
 
 class _Fd:
@@ -167,6 +215,7 @@ def output_target(root: str | os.PathLike, name: str, field: str = 'output_dir',
     target = OutputTarget(real_root, tuple(parts), field)
     if not create:
         return target
+    remove_stale_staging(real_root)     # a killed writer's staging folder is never finished
     try:
         with _open_dir(real_root) as root_fd, _walk(root_fd, parts, field, True) as fd:
             probe = f'.write-test-{os.getpid()}'
