@@ -145,8 +145,7 @@ def singular_values(tracker: TrajectoryTracker, res: Any, payload: Payload,
     Computed from the recorded states with the payload fused at ``lam`` (it changes H_b, H_bm
     and so J*); samples whose base inertia is not positive definite give 0.
     """
-    s = tracker.system
-    s.set_payload(payload, lam)
+    s = tracker.system.with_payload(payload, lam)     # private: the system is shared
     out = np.zeros(res.times.size)
     for i in range(res.times.size):
         q = np.r_[res.base[i], res.q[i]]

@@ -23,8 +23,7 @@ def reference_run(tracker: TrajectoryTracker, payload: Payload | None,
     if (tracker.mode != TrackingMode.POSE or tracker.task.feedback_gain != 0.0
             or tracker.task.momentum is not None):
         raise ValueError('reference_run: only open-loop pose tracking (mode 1, K = 0, h = 0)')
-    sysm = tracker.system
-    sysm.set_payload(payload, lam)
+    sysm = tracker.system.with_payload(payload, lam)  # private: the system is shared
     path, dt = tracker.path, tracker.task.dt
     k = path.samples
     q = tracker.q0.copy()

@@ -75,8 +75,8 @@ TIMING_BOUND = (ConstraintKind.JOINT_RATE, ConstraintKind.JOINT_TORQUE, Constrai
 class FreeFloatingDynamics:
     """Inverse dynamics of the arm joints in free flight, zero momentum (Eqs. 1-2, 5).
 
-    ``system`` carries the payload fused at the coefficient it was set to
-    (:meth:`FreeFloatingManipulator.set_payload`).  The base pose does not enter (no gravity:
+    ``system`` carries the payload fused at its coefficient (a private copy,
+    :meth:`FreeFloatingManipulator.with_payload`).  The base pose does not enter (no gravity:
     the dynamics in base coordinates are invariant to it), so the base is kept at the identity.
     """
 
@@ -333,8 +333,7 @@ def time_optimal_timing(system: FreeFloatingManipulator, task: TrackingTask,
                            'payload: it does not depend on the timing, no timing helps')
     if not (run.complete and np.all(np.isfinite(run.q))):
         return fail(run.violation, 'the path could not be tracked at this payload')
-    system.set_payload(payload, lam)
-    dyn = FreeFloatingDynamics(system)
+    dyn = FreeFloatingDynamics(system.with_payload(payload, lam))    # the system is shared
     path = SplineInterpolator(ref.path.times, run.q)
     idx = _grid_indices(ref.path.samples, st.grid_points)
     grid = ref.path.times[idx]
@@ -343,7 +342,6 @@ def time_optimal_timing(system: FreeFloatingManipulator, task: TrackingTask,
         if cancel is not None and cancel():
             from ffsm_analysis.motion.tracking import RunCanceled
             raise RunCanceled('canceled')
-        system.set_payload(payload, lam)
         sol = _solve_topp(dyn, path, grid, limits, f)
         if sol is None:
             return fail(None, 'TOPP-RA: the path is not controllable within the rate/torque '

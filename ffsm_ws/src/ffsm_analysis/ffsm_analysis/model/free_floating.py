@@ -11,7 +11,9 @@ is labelled: ``*_local`` for Pinocchio's base coordinates, otherwise inertial.  
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
+import threading
 
 import numpy as np
 import pinocchio as pin
@@ -48,7 +50,7 @@ class FreeFloatingManipulator:
             raise ValueError('model: the root joint must be a JointModelFreeFlyer')
         self.model = model.copy()
         self.model.gravity = pin.Motion.Zero()
-        self.data = self.model.createData()
+        self._local = threading.local()    # one pin.Data per thread (see ``data``)
         self.n = self.model.nv - 6
         self.ee_id = self.model.getFrameId(ee_frame)
         if self.ee_id >= len(self.model.frames):
@@ -73,6 +75,42 @@ class FreeFloatingManipulator:
         self.payload_lambda = 0.0
         self._composites: dict[bytes, pin.Inertia] = {}
         self.ee_frame_name = self._named_like(self.ee_id)
+
+    @property
+    def data(self) -> pin.Data:
+        """The ``pin.Data`` of ``model`` for the calling thread (built on its first use).
+
+        Two threads (a service and a goal screening, say) never share one: a ``pin.Data`` is a
+        scratch space every algorithm overwrites, so a shared one mixes their results.
+        """
+        data = getattr(self._local, 'data', None)
+        if data is None:
+            data = self._local.data = self.model.createData()
+        return data
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state['_local']                # per-thread scratch: built again where it is used
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    def with_payload(self, payload: Payload | None, lam: float = 1.0
+                     ) -> FreeFloatingManipulator:
+        """A private copy holding ``payload`` fused at ``lam`` (Eq. 5); ``self`` is not written.
+
+        Its own ``pin.Model`` copy (last link fused) and its own ``pin.Data``; everything else
+        (frames, limits, names) is shared read-only.  For analyses of the system with a payload
+        (inverse dynamics, J*, momentum) that may run beside others on the same system: unlike
+        :meth:`set_payload`, which writes the shared ``model``.
+        """
+        out = copy.copy(self)
+        out.model = self.model.copy()
+        out.model.inertias[self.last_joint] = self.fused_last_link(payload, lam)
+        out.payload_lambda = lam if payload is not None else 0.0
+        return out
 
     # --- frames ----------------------------------------------------------------------------
     def body_name(self, joint: int) -> str:
@@ -172,9 +210,10 @@ class FreeFloatingManipulator:
     def set_payload(self, payload: Payload | None, lam: float = 1.0) -> None:
         """Fuse ``payload`` at coefficient ``lam`` into this system's ``model`` (no rebuild).
 
-        For analyses on the system itself (momentum, inverse dynamics of a recorded motion);
-        tracking runs never call it: they take the payload as an input
-        (:meth:`fused_last_link`) and leave ``model`` unchanged.
+        For scripts on a system of their own (momentum, inverse dynamics of a recorded motion);
+        not safe beside another thread using the system.  The library never calls it: tracking
+        runs take the payload as an input (:meth:`fused_last_link`), other analyses a private
+        copy (:meth:`with_payload`), so ``model`` stays as loaded.
         """
         self.model.inertias[self.last_joint] = self.fused_last_link(payload, lam)
         self.payload_lambda = lam if payload is not None else 0.0

@@ -38,10 +38,9 @@ def base_rotation_estimate(tracker: TrajectoryTracker, payload: Payload, lam: fl
     if inertia is None:
         return 0.0
     sysm = tracker.system
-    sysm.set_payload(payload, lam)
-    c0 = sysm.center_of_mass(tracker.q0)
-    m_tot = float(sum(sysm.model.inertias[j].mass for j in range(1, sysm.model.njoints)))
-    sysm.set_payload(None)
+    fused = sysm.with_payload(payload, lam)           # private: the system is shared
+    c0 = fused.center_of_mass(tracker.q0)
+    m_tot = float(sum(fused.model.inertias[j].mass for j in range(1, fused.model.njoints)))
     m_l = inertia.mass
     mu = m_l * m_tot / (m_tot - m_l)                 # m_L m / M_r: payload plus the rest's recoil
     i_b = sysm.model.inertias[1].inertia
