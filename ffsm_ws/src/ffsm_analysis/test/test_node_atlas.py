@@ -61,11 +61,10 @@ def test_atlas_action_stores_the_core_table_with_feedback(ros, tmp_path):
     assert feedback and feedback[-1].cells_done == 8 and feedback[-1].cells_total == 8
     assert all(f.cells_per_second > 0 for f in feedback)
     assert [f.cells_done for f in feedback] == sorted(f.cells_done for f in feedback)
-    # The same store again: refused without resume, nothing computed with it.
-    again = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', _goal('maps/a1'),
-                       timeout=120).result
-    assert again.error_code == ComputeAtlas.Result.INVALID_REQUEST
-    assert 'holds an atlas already' in again.error_msg
+    # The same store again: rejected at goal time without resume (issue #31: not accepted and
+    # then aborted), nothing computed with it.
+    again = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', _goal('maps/a1'), timeout=60)
+    assert isinstance(again, Rejected) and 'holds an atlas already' in again.reason, again
     done = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas',
                       _goal('maps/a1', resume=True), timeout=120).result
     assert done.error_code == 0 and done.cells_computed == 0 and done.cells_done == 8
@@ -100,6 +99,9 @@ def test_a_canceled_atlas_resumes_to_the_full_table(ros, tmp_path):
     (dict(output_name='../escape'), 'output_name'),
     (dict(output_name=''), 'output_name'),
     (dict(box_points=[5, 5, 1]), 'max_atlas_cells'),          # 50 cells > 40
+    # issue #31: 2**63 cells, which an int64 product wraps to -2**63 (under every bound)
+    (dict(box_points=[2 ** 21] * 3), f'{2 ** 64} exceeds the bound 40'),
+    (dict(configurations=['A', 'A']), "configurations: 'A' is named twice"),
 ])
 def test_bad_atlas_goals_are_rejected_naming_the_field(ros, change, field):
     res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', _goal('maps/bad', **change),
@@ -124,3 +126,19 @@ def test_an_atlas_store_behind_a_symlink_out_of_the_root_is_refused(ros, tmp_pat
     res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', _goal('maps/link'), timeout=60)
     assert isinstance(res, Rejected) and 'output_name' in res.reason, res
     assert list(outside.iterdir()) == []
+
+
+@pytest.mark.parametrize('make, words', [
+    (lambda p: p.write_text('[99]'), 'JSON list'),
+    (lambda p: p.write_text('{"version": 1, "cells_digest": "x", "chunk_size": "9", '
+                            '"n_cells": 8}'), 'chunk_size must be'),
+    (lambda p: __import__('os').mkfifo(p), 'not a regular file'),
+])
+def test_a_store_with_an_unusable_manifest_is_rejected_at_goal_time(ros, make, words):
+    """Issue #31: a FIFO manifest used to hang the job lock, a JSON list to end in 99."""
+    store = ros['output_root'] / 'maps' / f'bad-manifest-{abs(hash(words))}'
+    (store / 'cells').mkdir(parents=True)
+    make(store / 'atlas.json')
+    res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas',
+                     _goal(str(store.relative_to(ros['output_root'])), resume=True), timeout=60)
+    assert isinstance(res, Rejected) and words in res.reason, res

@@ -84,6 +84,8 @@ def test_optimized_trajectory_is_usable_as_a_task_and_reproduces_its_lambda(ros)
     ({'harmonics': 9}, 'harmonics: must be an integer in [1, 8]'),
     ({'knots': 2}, 'knots: must be an integer in [3,'),
     ({'duration_max': 1e7}, 'max_task_samples'),
+    # issue #31: every candidate would be refused; rejected at goal time, not aborted
+    ({'duration_min': 1e-300}, 'duration_min: 1e-300 s is shorter than 10 control periods'),
 ])
 def test_bad_goals_are_rejected_naming_the_field(ros, fields, words):
     out = run_action(ros, OptimizeTrajectory, ros['ns'] + NAME, _goal(**fields), timeout=60)

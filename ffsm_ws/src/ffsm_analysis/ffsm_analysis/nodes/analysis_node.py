@@ -78,7 +78,7 @@ from ffsm_analysis.scenario.config import ScenarioSource
 from ffsm_analysis.scenario.describe import describe_robot
 from ffsm_analysis.scenario.parallel import make_executor
 from ffsm_analysis.scenario.problem import Problem
-from ffsm_analysis.study.atlas import AtlasSpec, run_atlas
+from ffsm_analysis.study.atlas import AtlasSpec, check_store, run_atlas
 from ffsm_analysis.study.curves import lambda_grid
 from ffsm_analysis.study.outputs import default_output_root, output_target
 from ffsm_analysis.study.results_io import write_sweep_outputs
@@ -671,7 +671,9 @@ class AnalysisNode(Node):
         n *= len(spec.orientations) * spec.grid.size
         if not str(goal.output_name):
             raise cv.RequestError('output_name: required (the store folder, also to resume)')
-        output_target(self.output_root, str(goal.output_name), 'output_name', create=False)
+        # an existing store without resume, or an unreadable manifest: refused at goal time
+        check_store(output_target(self.output_root, str(goal.output_name), 'output_name',
+                                  create=False), bool(goal.resume))
         st = spec.problem.search
         runs = (capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 6)
                 if goal.breakdown else search_runs(st.initial_step, st.max_refinements,

@@ -745,6 +745,10 @@ def atlas_spec(goal: Any, source: Any, scenario: Scenario,
     ori = atlas_orientations(goal.orientations, b.max_atlas_cells)
     names = [str(n) for n in goal.configurations]
     b.count(len(names) + int(goal.ik_seeds), 'configurations + ik_seeds', 'max_configurations')
+    if len(set(names)) != len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise RequestError(f'configurations: {twice[:MAX_NAME_LENGTH]!r} is named twice (each '
+                           'configuration once)')
     unknown = [n for n in names if n not in scenario.named_configurations]
     if unknown:
         raise RequestError(f'configurations: unknown {unknown[0]!r}; known: '

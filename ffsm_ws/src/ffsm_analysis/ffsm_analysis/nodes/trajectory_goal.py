@@ -13,6 +13,7 @@ from typing import Any
 
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from ffsm_analysis.capacity.duration import MIN_STEPS
 from ffsm_analysis.capacity.mlcc import SearchSettings
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.motion.constraints import ConstraintLimits
@@ -95,6 +96,10 @@ def parse_goal(goal: Any, scenario: Scenario, bounds: RequestBounds) -> Trajecto
     d_max = _positive(goal.duration_max, 'duration_max', d_min)
     if d_max < d_min:
         raise cv.RequestError(f'duration_max: {d_max:g} s is below duration_min {d_min:g} s')
+    for name, d in (('duration_min', d_min), ('duration_max', d_max)):
+        if round(d / task.dt) < MIN_STEPS:        # every candidate would be refused
+            raise cv.RequestError(f'{name}: {d:g} s is shorter than {MIN_STEPS} control '
+                                  f'periods of {task.dt:g} s (too short to resolve the motion)')
     bounds.samples(d_max, task.dt)
     method = str(goal.method) or 'cma'
     if method not in METHODS:
