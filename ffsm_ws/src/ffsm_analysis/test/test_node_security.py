@@ -423,3 +423,80 @@ def test_a_second_node_of_the_same_name_refuses_to_start(tmp_path):
             first.wait(timeout=HARD_DEADLINE_S + 40.0)
         except subprocess.TimeoutExpired:
             first.kill()
+
+
+def _node_rss_mb(pid: int) -> float:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024.0
+    raise AssertionError(f'no VmRSS for {pid}')
+
+
+FLOOD = 20     # goals per flood (the issue's 40 take ~3.5 min here; the mark is reached sooner)
+
+
+@pytest.mark.slow
+def test_a_flood_of_refused_goals_leaves_a_high_water_mark_not_a_leak(tmp_path):
+    """Issue #31: floods of goals of two 2-million-element arrays each, refused at goal time.
+
+    rclpy deserializes every goal before the callback sees it, so the node process grows by
+    what the allocator keeps of the largest bursts (about 200 MB measured, 183 -> 384 MB); a
+    second identical flood must reuse that memory, not add to it (< 20 MB): a high-water mark.
+    """
+    import array
+
+    import rclpy
+    from rclpy.action import ActionClient
+
+    ns = 'ffsm_flood'
+    log = tmp_path / 'node.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'ffsm_analysis.nodes.analysis_node', '--ros-args',
+             '-r', f'__ns:=/{ns}', '-p', f'scenario:={SCENARIO}', '-p',
+             f'output_root:={tmp_path}'], stdout=out, stderr=subprocess.STDOUT)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    client = rclpy.create_node('ffsm_flood_client', context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(client)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    big = array.array('d', [0.5]) * 2_000_000                # 16 MB per array
+
+    def flood(count: int) -> None:
+        for _ in range(count):
+            goal = OptimizeAction.Goal()
+            goal.pso = [PsoSettings(particles=2, generations=1, q_r_min=big, q_r_max=big)]
+            handle = action.send_goal_async(goal)
+            deadline = time.monotonic() + 60
+            while not handle.done():
+                assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
+                time.sleep(0.02)
+            assert not handle.result().accepted
+        time.sleep(5.0)                                      # the node frees what it can
+
+    try:
+        action = ActionClient(client, OptimizeAction, f'/{ns}/optimize_initial_configuration')
+        assert action.wait_for_server(timeout_sec=120.0), 'node did not come up'
+        flood(2)
+        start = _node_rss_mb(proc.pid)
+        flood(FLOOD)
+        first = _node_rss_mb(proc.pid)
+        flood(FLOOD)
+        second = _node_rss_mb(proc.pid)
+        print(f'node RSS: {start:.0f} -> {first:.0f} -> {second:.0f} MB')
+        assert first - start < 400.0, (start, first)        # bounded by the bursts, not 40x
+        assert second - first < 20.0, (start, first, second)
+        assert proc.poll() is None                           # it kept serving
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        executor.shutdown()
+        client.destroy_node()
+        rclpy.shutdown(context=ctx)
