@@ -10,11 +10,12 @@ uint8 KIND_BASE_RATE=6      # |w_b| <= base_rate_max (index 0)
 uint8 KIND_EE_TRACKING_ERROR=7  # end-effector deviation: index 0 position [m], 1 orientation [rad]
 uint8 KIND_WHEEL_MOMENTUM=8  # |h_w,i| <= wheel_momentum_max_i, base axes x, y, z (index 0..2) [N m s]
 uint8 KIND_WHEEL_TORQUE=9    # |dh_w,i/dt| <= wheel_torque_max_i, base axes (index 0..2) [N m]
+uint8 KIND_CLEARANCE=10      # signed distance of collision pair index >= clearance_min [m]; name: 'a | b'
 
 uint8 kind          # one of KIND_*
 string kind_name    # human-readable name of kind, e.g. 'joint_torque'
 int32 index         # joint index (0-based), Euler axis 0..2, or as in KIND_*; -1 => none
-string name         # joint name, Euler axis name, '|w_b|', 'position'/'orientation'; empty => none
+string name         # joint name, Euler axis name, '|w_b|', 'position'/'orientation', collision pair 'a | b'; empty => none
 float64 time        # time from the start of the motion [s]
 float64 value       # value of the constrained quantity (SI: rad, rad/s, N m, m)
 float64 limit       # limit it was compared with (SI: rad, rad/s, N m, m)

@@ -30,3 +30,10 @@ geometry_msgs/Quaternion orientation
 float64[] coeff_x
 float64[] coeff_y
 float64[] coeff_z
+
+# Collision shape of the payload (issue #30), in the payload frame (origin at com, axes of
+# orientation); it stays while lambda scales mass and inertia.  Empty shape_type => the
+# scenario's payload.shape (none if it has none); 'none' => no payload geometry.
+string shape_type                  # '', 'none', 'box', 'cylinder', 'capsule' or 'sphere'
+float64[<=3] shape_size            # box: x, y, z edges; cylinder/capsule: radius, length; sphere: radius [m]
+geometry_msgs/Pose shape_pose      # the shape in the payload frame [m, unit quaternion; all-zero => identity]

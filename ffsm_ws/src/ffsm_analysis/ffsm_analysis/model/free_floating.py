@@ -18,6 +18,7 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
 from ffsm_analysis.model.description import EE_FRAME
+from ffsm_analysis.model.geometry import CollisionScene, build_scene
 from ffsm_analysis.model.payload import Payload, PayloadError, composite_body
 
 MAX_FRAME_CHOICES = 8     # frame names listed in an error message
@@ -73,6 +74,30 @@ class FreeFloatingManipulator:
         self.payload_lambda = 0.0
         self._composites: dict[bytes, pin.Inertia] = {}
         self.ee_frame_name = self._named_like(self.ee_id)
+        self._geometry: CollisionScene | None = None
+
+    # --- collision geometry (issue #30) ----------------------------------------------------
+    @property
+    def geometry(self) -> CollisionScene:
+        """The collision scene (:mod:`ffsm_analysis.model.geometry`).
+
+        Set by the scenario (URDF collision elements, spacecraft body, obstacles); without one,
+        capsules along the chain (built on first use).
+        """
+        if self._geometry is None:
+            self._geometry = build_scene(self)
+        return self._geometry
+
+    @geometry.setter
+    def geometry(self, scene: CollisionScene) -> None:
+        self._geometry = scene
+
+    def collision_scene(self, payload: Payload | None = None) -> CollisionScene:
+        """The collision scene with ``payload``'s shape (if it has one) on the last link."""
+        shape = getattr(payload, 'shape', None) if payload is not None else None
+        if shape is None:
+            return self.geometry
+        return self.geometry.with_payload(shape, pin.SE3(payload.rotation, payload.com))
 
     # --- frames ----------------------------------------------------------------------------
     def body_name(self, joint: int) -> str:

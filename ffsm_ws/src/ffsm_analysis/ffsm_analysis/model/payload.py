@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffsm_analysis.model.description import ModelError, check_inertia
+from ffsm_analysis.model.geometry import Shape
 
 TRIANGLE_TOLERANCE = 0.01
 
@@ -58,6 +59,9 @@ class Payload:
     coefficients: tuple[np.ndarray, np.ndarray, np.ndarray] = field(
         default_factory=lambda: (np.array([0.0, 1.0]),) * 3)
     frame: str = ''
+    # Issue #30: the payload's collision shape in the payload frame (origin at ``com``, axes
+    # ``rotation``); it stays while lambda scales mass and inertia.  None: no geometry.
+    shape: Shape | None = None
 
     def __post_init__(self) -> None:
         self.mass = float(self.mass)

@@ -97,6 +97,7 @@ class RunData:
         self.last_joint = system.last_joint
         self.compiled: object | None = None
         self._data: pin.Data | None = None
+        self._scene_data: dict[int, object] = {}
 
     @property
     def data(self) -> pin.Data:
@@ -107,6 +108,16 @@ class RunData:
 
     def __reduce__(self) -> tuple:
         return RunData, (self.system,)
+
+    def scene_data(self, scene: object) -> object:
+        """The distance queries' mutable data of collision ``scene`` (issue #30; one per scene)."""
+        got = self._scene_data.get(id(scene))
+        if got is None or got[0] is not scene:
+            if len(self._scene_data) > 8:
+                self._scene_data.clear()
+            got = (scene, scene.create_data())        # type: ignore[attr-defined]
+            self._scene_data[id(scene)] = got
+        return got[1]
 
     def fuse(self, body: pin.Inertia) -> None:
         """The run's last link with its payload (Eq. 5) into the private model."""

@@ -44,6 +44,7 @@ class ConstraintKind(IntEnum):
     EE_TRACKING_ERROR = 7
     WHEEL_MOMENTUM = 8
     WHEEL_TORQUE = 9
+    CLEARANCE = 10
 
 
 class LimitsError(ValueError):
@@ -84,6 +85,16 @@ def _axis_limits(value: object, name: str) -> np.ndarray:
     if np.any(np.isnan(arr)) or np.any(arr <= 0.0):
         raise LimitsError(f'limits.{name}: must be > 0 per axis (inf: unbounded), got '
                           f'{arr.tolist()}')
+    return arr
+
+
+def _optional_value(value: object, name: str) -> np.ndarray:
+    """An optional limit: empty (off) or one finite value (any sign)."""
+    arr = np.atleast_1d(np.asarray(value if value is not None else (), dtype=float)).ravel()
+    if arr.size > 1:
+        raise LimitsError(f'limits.{name}: expected one value or none (off), got {arr.size}')
+    if arr.size and not np.all(np.isfinite(arr)):
+        raise LimitsError(f'limits.{name}: must be finite, got {arr.tolist()}')
     return arr
 
 
@@ -133,6 +144,11 @@ def _or_zeros(x: np.ndarray | None, rows: int, m: int) -> np.ndarray:
     return x if x is not None else np.zeros((rows, m))
 
 
+def _clearance_of_block(block: Any) -> np.ndarray:
+    raise LimitsError('clearance: measured on the whole motion by the collision scene '
+                      '(posthoc), not by the block checker')
+
+
 def _rate_norm(twist: np.ndarray | None, rows: int, part: slice) -> np.ndarray:
     """(rows, 1) norm of ``twist[:, part]`` (zeros without a twist)."""
     if twist is None:
@@ -154,7 +170,10 @@ for _q in (
                  lambda r: _or_zeros(r.wheel_momentum, r.times.size, 3),
                  lambda b: b.wheel_momentum),
         Quantity('wheel_torque', 'N m', lambda r: _or_zeros(r.wheel_torque, r.times.size, 3),
-                 lambda b: b.wheel_torque)):
+                 lambda b: b.wheel_torque),
+        # Issue #30: signed distance of every active collision pair (m), on q_j (base pose
+        # included); measured by the run's collision scene after the motion (``posthoc``).
+        Quantity('clearance', 'm', lambda r: r.clearance(), _clearance_of_block)):
     register_quantity(_q)
 
 
@@ -166,8 +185,8 @@ def kernel_quantity_codes() -> dict[str, int]:
 
 # --- limit fields -------------------------------------------------------------------------------
 
-_SHAPES = ('joints', 'xyz', 'scalar', 'axes')
-_CHECKS = ('bound', 'rate', 'positive', 'off', 'tolerance', 'axes')
+_SHAPES = ('joints', 'xyz', 'scalar', 'axes', 'optional')
+_CHECKS = ('bound', 'rate', 'positive', 'off', 'tolerance', 'axes', 'finite')
 
 
 @dataclass(frozen=True)
@@ -175,10 +194,11 @@ class LimitField:
     """One limit (or Eq. 21 tolerance) field of a family: its name in YAML, msgs and SI units.
 
     ``shape``: ``'joints'`` (n values; one broadcasts), ``'xyz'`` (3, per Euler axis),
-    ``'scalar'`` or ``'axes'`` (3 per base axis, or none = off).  ``check``: ``'bound'``
+    ``'scalar'``, ``'axes'`` (3 per base axis, or none = off) or ``'optional'`` (none = off, or
+    one value).  ``check``: ``'bound'``
     (finite or an outward inf), ``'rate'`` (> 0, inf: unbounded), ``'positive'`` (finite > 0),
     ``'off'`` (>= 0, 0 = off), ``'tolerance'`` (>= 0, 0 = 1 % of the field ``of``), ``'axes'``
-    (none, or 3 values > 0).  ``angle``: YAML also takes ``NAME_deg`` / ``NAME_deg_s`` in
+    (none, or 3 values > 0), ``'finite'`` (none, or one finite value).  ``angle``: YAML also takes ``NAME_deg`` / ``NAME_deg_s`` in
     degrees.  ``default``: the YAML default (degrees when ``angle``); None: the model's value.
     """
 
@@ -200,7 +220,7 @@ class LimitField:
 
         Broadcast on validation; a field without a default (None: the model's) is required.
         """
-        if self.shape == 'axes':
+        if self.shape in ('axes', 'optional'):
             return np.zeros(0)
         if self.default is None:
             raise LimitsError(f'limits.{self.name}: required')
@@ -214,6 +234,11 @@ class LimitField:
             return _tolerance(value, done[self.of], self.name)
         if self.check == 'axes':
             return _axis_limits(value, self.name)
+        if self.check == 'finite':
+            return _optional_value(value, self.name)
+        if self.shape == 'scalar':
+            return float(_vec(value, 1, self.name, positive=self.check != 'bound',
+                              unbounded=self.check != 'positive')[0])
         size = n if self.shape == 'joints' else 3
         return _vec(value, size, self.name, positive=self.check != 'bound',
                     unbounded=self.check != 'positive')
@@ -221,6 +246,8 @@ class LimitField:
     def from_yaml(self, section: dict, n: int, model: dict[str, Any]) -> Any:
         """This field from a scenario's ``limits`` section (SI key, or ``_deg`` keys)."""
         deg = (self.name + '_deg', self.name + '_deg_s') if self.angle else ()
+        if self.shape == 'optional':
+            return section.get(self.name, ()) if section.get(self.name) is not None else ()
         if self.name in section:
             v = section[self.name]
         elif any(k in section for k in deg):
@@ -231,6 +258,8 @@ class LimitField:
             v = math.radians(self.default) if self.angle else self.default
         if self.shape == 'axes':
             return v or ()
+        if self.shape == 'optional':
+            return () if v is None else v
         if self.shape == 'scalar':
             return float(np.broadcast_to(np.asarray(v, dtype=float), (1,))[0])
         size = n if self.shape == 'joints' else 3
@@ -277,6 +306,9 @@ class ConstraintLimits:
     # 1 % of each axis' limit.
     wheel_momentum_max: Any = ()      # |h_w,i| <= max_i (N m s), h_w in the base frame
     wheel_torque_max: Any = ()        # |dh_w,i/dt| <= max_i (N m), derivative in the base frame
+    # Issue #30: minimum signed distance of every active collision pair (m); empty = off.
+    clearance_min: Any = ()
+    tol_clearance: float = 0.01
     extra: dict[str, Any] = field(default_factory=dict)   # fields of registered extra families
 
     def get(self, name: str) -> Any:
@@ -436,6 +468,9 @@ class Constraint:
     after_step: ClassVar[bool] = False          # sampled at t_{j+1} (q, Phi_b) rather than t_j
     labels: ClassVar[tuple[str, ...] | None] = None   # index names (None: the joint names)
     fields: ClassVar[tuple[LimitField, ...]] = ()
+    # Measured on the whole motion after a run (not by the backends' per-sample checks): the
+    # clearance of the collision scene (issue #30); its indices are the scene's pairs.
+    posthoc: ClassVar[bool] = False
 
     tol: np.ndarray
 
@@ -649,13 +684,59 @@ class WheelTorque(MagnitudeConstraint):
     fields = (LimitField('wheel_torque_max', 'axes', 'axes', 'N m'),)
 
 
+@dataclass
+class Clearance(Constraint):
+    """Signed distance of every active collision pair >= clearance_min (m), on q_j (issue #30).
+
+    The pairs of the system's :class:`~ffsm_analysis.model.geometry.CollisionScene` (arm-self,
+    arm-spacecraft, payload-arm, payload-spacecraft, obstacles); index = pair.  The base moves
+    with lambda, so the distances are measured on each run's free-floating motion (base pose
+    included), after the motion (``posthoc``): the compiled kernel computes the motion, the
+    collision scene the distances (one ``computeDistances`` per sample).  Off unless
+    ``clearance_min`` is set; Eq. 21 tolerance ``tol_clearance`` (m).
+    """
+
+    kind = ConstraintKind.CLEARANCE
+    name = 'clearance'
+    quantity = 'clearance'
+    posthoc = True
+    fields = (LimitField('clearance_min', 'optional', 'finite', 'm'),
+              LimitField('tol_clearance', 'scalar', 'positive', 'm', default=0.01))
+
+    limit: float
+    tol: np.ndarray
+
+    @classmethod
+    def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
+        value = np.atleast_1d(np.asarray(limits.get('clearance_min'), dtype=float)).ravel()
+        if value.size == 0:
+            return None
+        tol = np.atleast_1d(np.asarray(limits.get('tol_clearance'), dtype=float)).ravel()[:1]
+        return cls(float(value[0]), tol)
+
+    def excess(self, x: np.ndarray) -> np.ndarray:
+        return self.limit - x
+
+    def margin(self, x: np.ndarray) -> np.ndarray:
+        if x.shape[1] == 0:
+            return np.full(0, math.inf)
+        return x.min(0) - self.limit
+
+    def violation(self, x_row: np.ndarray, index: int, time: float) -> Violation:
+        return Violation(self.kind, index, time, float(x_row[index]), self.limit)
+
+    def peak(self, x: np.ndarray, times: np.ndarray, index: int) -> tuple[float, float, float]:
+        k = int(np.argmin(x[:, index]))
+        return float(times[k]), float(x[k, index]), self.limit
+
+
 # --- the family registry ------------------------------------------------------------------------
 
 # The shipped families, in checking order; each has a ``KIND_*`` constant in BindingConstraint.msg
 # and named fields in ConstraintLimits (.py and .msg) and ConstraintMargins.msg.
 FAMILY_CLASSES: tuple[type[Constraint], ...] = (JointRate, JointAngle, BaseAttitude, JointTorque,
                                                 BaseRate, EeTrackingError, WheelMomentum,
-                                                WheelTorque)
+                                                WheelTorque, Clearance)
 _REGISTRY: dict[str, type[Constraint]] = {c.name: c for c in FAMILY_CLASSES}
 _RESERVED_KINDS = {int(ConstraintKind.NONE), int(ConstraintKind.SINGULARITY)}
 
@@ -716,12 +797,15 @@ def limit_field(name: str) -> LimitField:
     raise LimitsError(f'limits.{name}: not a limit of a registered constraint family')
 
 
-def index_name(kind: int, index: int, joint_names: list[str]) -> str:
-    """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, ...; '' if none."""
+def index_name(kind: int, index: int, joint_names: list[str],
+               pair_names: list[str] | tuple[str, ...] = ()) -> str:
+    """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, a collision pair
+    (``pair_names``: the system's :attr:`CollisionScene.pair_names`), ...; '' if none."""
     cls = family_class(kind)
     if cls is None or index < 0:
         return ''
-    labels: Any = cls.labels if cls.labels is not None else joint_names
+    labels: Any = (cls.labels if cls.labels is not None
+                   else pair_names if cls.posthoc else joint_names)
     return str(labels[index]) if index < len(labels) else ''
 
 

@@ -143,6 +143,39 @@ class TrackingResult:
     # None for a free-floating base (zero).
     wheel_momentum: np.ndarray | None = None
     wheel_torque: np.ndarray | None = None
+    # Issue #30: the collision scene of the run (with the payload's shape) and its distances.
+    scene: Any = field(default=None, repr=False)
+    _clearance: np.ndarray | None = field(default=None, repr=False)
+
+    def clearance(self) -> np.ndarray:
+        """(k, P) signed distance of every active collision pair per sample (m; on q_j).
+
+        Computed on first use from the run's configurations (base pose included) with the
+        run's collision scene; (k, 0) without a scene.
+        """
+        if self._clearance is None:
+            scene = self.scene
+            if scene is None and self.tracker is not None:
+                scene = self.tracker.system.geometry
+            if scene is None:
+                self._clearance = np.zeros((self.times.size, 0))
+            else:
+                qfull = np.hstack((self.base, self.q))
+                model = self.tracker.run_data.model if self.tracker is not None else None
+                if model is None:
+                    raise ValueError('clearance: a result without its tracker')
+                data = model.createData()
+                self._clearance = scene.series(model, data, scene.create_data(), qfull)
+        return self._clearance
+
+    @property
+    def min_clearance(self) -> tuple[float, int, float]:
+        """``(distance, pair, time)`` of the closest approach along the run (inf, -1, nan)."""
+        d = self.clearance()
+        if d.size == 0:
+            return math.inf, -1, math.nan
+        k, p = np.unravel_index(int(np.argmin(d)), d.shape)
+        return float(d[k, p]), int(p), float(self.times[k])
 
     @property
     def wheel_momentum_peak(self) -> np.ndarray:
@@ -264,6 +297,10 @@ class TrajectoryTracker:
         self.momentum = _initial_momentum(task.momentum)
         self.limits = limits.validated(n)
         self.families = tuple(self.limits.families())
+        # What the backends check per sample, and what is measured after the motion (issue #30:
+        # clearance, from the collision scene).
+        self.run_families = tuple(f for f in self.families if not f.posthoc)
+        self.posthoc = tuple(f for f in self.families if f.posthoc)
         ctrl = task.base_control
         ctrl = BaseControl(str(ctrl)) if isinstance(ctrl, str) else ctrl
         self.base_control = ctrl.validated()
@@ -313,7 +350,7 @@ class TrajectoryTracker:
         """
         return RunSpec(
             system=self.system, path=self.path, q0=self.q0, dt=float(self.task.dt),
-            families=self.families, needs_ee_error=self.limits.needs_ee_error,
+            families=self.run_families, needs_ee_error=self.limits.needs_ee_error,
             mode=int(self.mode), closed_loop=bool(self.task.feedback_gain != 0.0
                                                   or self.rows.closed_loop),
             momentum=self.momentum, redundancy=self.redundancy.name,
@@ -343,7 +380,43 @@ class TrajectoryTracker:
             raise RunCanceled('canceled')
         spec = self.run_spec(payload, lam, early_exit, cancel)
         backend, _ = self.backend(spec)
-        return self.record_result(spec, backend.run(spec, self.run_data))
+        rec = backend.run(spec, self.run_data)
+        scene = self.system.collision_scene(payload) if self.posthoc else None
+        if scene is not None:
+            rec = self.check_posthoc(spec, rec, scene)
+        res = self.record_result(spec, rec)
+        res.scene = scene
+        return res
+
+    def check_posthoc(self, spec: RunSpec, rec: RunRecord, scene: Any) -> RunRecord:
+        """The clearance check (issue #30) on the run's configurations q_0 .. q_{done-1}.
+
+        A sample's clearance is checked after the per-sample families (the paper's order, then
+        the extras): a pair closer than ``clearance_min`` at a sample before the backend's first
+        violation (or in a run without one) becomes the run's violation; with early exit the
+        run then ends at that sample.  The motion does not depend on the checks, so this is
+        what a per-sample check would find.
+        """
+        (fam,) = self.posthoc
+        v_sample = (self._violation_sample(rec.violation) if rec.violation is not None
+                    else rec.done)
+        stop = min(rec.done, v_sample)
+        data = self.run_data
+        found = scene.first_below(data.model, data.data, data.scene_data(scene), rec.qfull,
+                                  fam.limit, stop)
+        if found is None:
+            return rec
+        j, pair, d = found
+        rec.violation = Violation(fam.kind, pair, float(self.path.times[j]), d, fam.limit)
+        if spec.early_exit:
+            rec.done = j + 1
+        return rec
+
+    def _violation_sample(self, v: Violation) -> int:
+        """The sample j of a backend's violation (its time is t_{j+1} for after-step kinds)."""
+        fam = family_of(list(self.run_families), v.kind)
+        t = v.time - (self.task.dt if fam is not None and fam.after_step else 0.0)
+        return int(np.argmin(np.abs(self.path.times - t)))
 
     def record_result(self, spec: RunSpec, rec: RunRecord) -> TrackingResult:
         """The :class:`TrackingResult` of a backend's :class:`~.backend.RunRecord`."""
@@ -665,7 +738,7 @@ class _BlockChecker:
     """Vectorized constraint checks of a block of samples in the paper's order."""
 
     def __init__(self, tracker: TrajectoryTracker, k_tot: int) -> None:
-        self.families = tracker.families
+        self.families = tracker.run_families
         self.dt = tracker.task.dt
         self.times = tracker.path.times
         self.path = tracker.path

@@ -26,6 +26,7 @@ from ffsm_analysis.model.description import (
     load_urdf,
 )
 from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.model.geometry import GeometrySpec, Shape, build_scene
 from ffsm_analysis.model.mounting import (
     SpacecraftSpec,
     light_base_warning,
@@ -202,7 +203,9 @@ def parse_payload(section: dict) -> Payload:
     """
     coeffs = section.get('coefficients', {})
     rpy = np.asarray(section.get('orientation_rpy', [0.0, 0.0, 0.0]), dtype=float)
+    shape = section.get('shape')
     return Payload(
+        shape=Shape.parse(shape, 'payload.shape') if shape is not None else None,
         mass=section.get('nominal_mass', 0.0),
         principal_inertia=section.get('principal_inertia', [0.0, 0.0, 0.0]),
         com=section.get('com', [0.0, 0.0, 0.0]),
@@ -247,20 +250,22 @@ class ScenarioSource:
     robot_description: str = ''
     end_effector_frame: str = ''
     spacecraft: SpacecraftSpec | None = None
+    spacecraft_body: Shape | None = None        # issue #30: the node's spacecraft_body_* params
 
     @property
     def overrides(self) -> bool:
         """True when the node overrides anything of the scenario's model."""
-        return bool(self.robot_description or self.end_effector_frame or self.spacecraft)
+        return bool(self.robot_description or self.end_effector_frame or self.spacecraft
+                    or self.spacecraft_body)
 
     def load(self) -> Scenario:
         """Build the scenario (:func:`load_scenario`)."""
         return load_scenario(self.scenario, self.robot_description, self.end_effector_frame,
-                             self.spacecraft)
+                             self.spacecraft, self.spacecraft_body)
 
     def __str__(self) -> str:
-        extra = [k for k in ('robot_description', 'end_effector_frame', 'spacecraft')
-                 if getattr(self, k)]
+        extra = [k for k in ('robot_description', 'end_effector_frame', 'spacecraft',
+                             'spacecraft_body') if getattr(self, k)]
         return self.scenario + (f" (+ {', '.join(extra)})" if extra else '')
 
 
@@ -542,7 +547,8 @@ def _check_joint_counts(cfg: dict, limits: dict, system: FreeFloatingManipulator
 
 def load_scenario(path: str | Path = 'paper', robot_description: str = '',
                   end_effector_frame: str = '',
-                  spacecraft: SpacecraftSpec | None = None) -> Scenario:
+                  spacecraft: SpacecraftSpec | None = None,
+                  spacecraft_body: Shape | None = None) -> Scenario:
     """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``).
 
     A non-empty ``robot_description`` (URDF XML text, root link = base) replaces the
@@ -556,6 +562,10 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
     from its URDF; a *shipped* scenario's joint limits (``config/*.yaml``, e.g. the paper
     arm's 1 deg/s) never apply to it, only those set in the operator's own scenario file
     (which may ``inherit`` a shipped one) or in a request.
+
+    Collision geometry (issue #30): the ``geometry`` section (:class:`GeometrySpec`), the
+    URDF's ``<collision>`` elements and ``payload.shape``; ``spacecraft_body`` (the nodes'
+    ``spacecraft_body_*`` parameters) replaces ``geometry.spacecraft``.
     """
     cfg = load_config_dict(path)
     name = str(cfg.get('scenario', Path(cfg['_path']).stem))
@@ -600,4 +610,21 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         model_file=built.model_file, limit_sources=limit_sources(limits_section, system),
         warnings=built.warnings, urdf_text=built.urdf_text)
     _ = sc.ee_trajectory, sc.ee_displacement   # malformed task poses fail at load time
+    attach_geometry(sc, cfg.get('geometry'), Path(cfg['_path']).parent, spacecraft_body)
     return sc
+
+
+def attach_geometry(sc: Scenario, section: Any, base_dir: Path,
+                    spacecraft_body: Shape | None = None) -> None:
+    """Build the scenario system's collision scene (issue #30) and note what it is made of."""
+    spec = GeometrySpec.parse(section, base_dir)
+    if spacecraft_body is not None:
+        if spec.spacecraft is not None:
+            sc.notes.append("the spacecraft_body_* parameters replace the scenario's "
+                            'geometry.spacecraft')
+        spec = spec.with_spacecraft(spacecraft_body)
+    scene = build_scene(sc.system, spec, sc.urdf_text, base_dir)
+    sc.system.geometry = scene
+    sc.notes.extend(scene.notes)
+    sc.notes.extend(w for w in scene.warnings if w.startswith('collision geometry: no '))
+    sc.warnings.extend(w for w in scene.warnings if not w.startswith('collision geometry: no '))
