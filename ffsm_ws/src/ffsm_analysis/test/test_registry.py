@@ -164,7 +164,8 @@ def test_msg_round_trip_through_the_generic_fields(sc):
         for f in cls.fields:
             assert np.allclose(back.get(f.name), finite.get(f.name)), f.name
     names = [e.name for e in cm.limits_to_msg(finite).family_limits]
-    assert names == ['base_speed_max', 'tol_base_speed']      # only fields without a named one
+    # only fields without a named one (clearance, issue #30, has none either)
+    assert names == ['clearance_min', 'tol_clearance', 'base_speed_max', 'tol_base_speed']
     peak, _ = _peak_speed(sc, 0.3)
     run = _tracker(sc, _limits(sc, 2.0 * peak)).simulate(sc.payload, 0.3, early_exit=False)
     entry = cm.margins_to_msg(run).families[-1]

@@ -1,4 +1,4 @@
-"""Collision geometry beside the kinematic model: shapes, the scene and signed distances (issue #30).
+"""Collision geometry beside the kinematic model: shapes, scene, signed distances (issue #30).
 
 A :class:`CollisionScene` holds a ``pin.GeometryModel`` built for a
 :class:`~ffsm_analysis.model.free_floating.FreeFloatingManipulator` and the *active pairs* whose
@@ -107,9 +107,10 @@ class Shape:
     @classmethod
     def parse(cls, spec: Any, field_name: str, base_dir: Path | None = None,
               package_dirs: Sequence[str] = ()) -> Shape:
-        """A shape from YAML/JSON: ``{box: [x, y, z]}``, ``{cylinder: [r, l]}``, ``{capsule:
-        [r, l]}``, ``{sphere: r}`` or ``{mesh: file, scale: [...]}``, plus ``xyz`` and ``rpy``
-        (rad) or ``rpy_deg``; exactly one kind.
+        """A shape from YAML/JSON: exactly one kind, and its pose.
+
+        ``{box: [x, y, z]}``, ``{cylinder: [r, l]}``, ``{capsule: [r, l]}``, ``{sphere: r}`` or
+        ``{mesh: file, scale: [...]}``, plus ``xyz`` and ``rpy`` (rad) or ``rpy_deg``.
         """
         if isinstance(spec, Shape):
             return spec
@@ -588,7 +589,7 @@ class _Build:
 
 
 def _urdf_shape(geom: ET.Element, field_name: str, b: _Build) -> Shape | None:
-    """The shape of a URDF ``<geometry>`` element (None: a mesh that cannot be found, by choice)."""
+    """The shape of a URDF ``<geometry>`` element (None: a missing mesh, by choice)."""
     child = next(iter(geom), None)
     if child is None:
         raise GeometryError(f'{field_name}: empty <geometry>')

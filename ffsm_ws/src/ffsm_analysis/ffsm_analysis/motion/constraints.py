@@ -198,8 +198,9 @@ class LimitField:
     one value).  ``check``: ``'bound'``
     (finite or an outward inf), ``'rate'`` (> 0, inf: unbounded), ``'positive'`` (finite > 0),
     ``'off'`` (>= 0, 0 = off), ``'tolerance'`` (>= 0, 0 = 1 % of the field ``of``), ``'axes'``
-    (none, or 3 values > 0), ``'finite'`` (none, or one finite value).  ``angle``: YAML also takes ``NAME_deg`` / ``NAME_deg_s`` in
-    degrees.  ``default``: the YAML default (degrees when ``angle``); None: the model's value.
+    (none, or 3 values > 0), ``'finite'`` (none, or one finite value).  ``angle``: YAML also
+    takes ``NAME_deg`` / ``NAME_deg_s`` in degrees.  ``default``: the YAML default (degrees
+    when ``angle``); None: the model's value.
     """
 
     name: str
@@ -799,8 +800,10 @@ def limit_field(name: str) -> LimitField:
 
 def index_name(kind: int, index: int, joint_names: list[str],
                pair_names: list[str] | tuple[str, ...] = ()) -> str:
-    """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, a collision pair
-    (``pair_names``: the system's :attr:`CollisionScene.pair_names`), ...; '' if none."""
+    """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, ...; '' if none.
+
+    A collision pair for the clearance family (``pair_names``: the scene's ``pair_names``).
+    """
     cls = family_class(kind)
     if cls is None or index < 0:
         return ''

@@ -83,7 +83,8 @@ def _generic(entries: Any, n: int) -> dict[str, Any]:
                               f'one of {sorted(known)}')
         if name in out:
             raise LimitsError(f'{where}.name: {name!r} given twice')
-        size = {'joints': n, 'xyz': 3, 'scalar': 1}.get(f.shape, 3 if len(e.values) else 0)
+        size = {'joints': n, 'xyz': 3, 'scalar': 1,
+                'optional': min(len(e.values), 1)}.get(f.shape, 3 if len(e.values) else 0)
         arr = _finite(e.values, f'{where}.values', size)
         out[name] = float(arr[0]) if f.shape == 'scalar' else arr
     return out

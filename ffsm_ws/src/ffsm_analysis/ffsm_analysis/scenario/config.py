@@ -561,11 +561,7 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
     Limit policy: a ``robot_description`` model takes its joint limits (angle, rate, torque)
     from its URDF; a *shipped* scenario's joint limits (``config/*.yaml``, e.g. the paper
     arm's 1 deg/s) never apply to it, only those set in the operator's own scenario file
-    (which may ``inherit`` a shipped one) or in a request.
-
-    Collision geometry (issue #30): the ``geometry`` section (:class:`GeometrySpec`), the
-    URDF's ``<collision>`` elements and ``payload.shape``; ``spacecraft_body`` (the nodes'
-    ``spacecraft_body_*`` parameters) replaces ``geometry.spacecraft``.
+    (which may ``inherit`` a shipped one) or in a request.  Geometry: :func:`attach_geometry`.
     """
     cfg = load_config_dict(path)
     name = str(cfg.get('scenario', Path(cfg['_path']).stem))
@@ -609,14 +605,19 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         ik=IkSettings.from_dict(cfg.get('ik')), pso=dict(cfg.get('pso', {})), notes=notes,
         model_file=built.model_file, limit_sources=limit_sources(limits_section, system),
         warnings=built.warnings, urdf_text=built.urdf_text)
-    _ = sc.ee_trajectory, sc.ee_displacement   # malformed task poses fail at load time
     attach_geometry(sc, cfg.get('geometry'), Path(cfg['_path']).parent, spacecraft_body)
     return sc
 
 
 def attach_geometry(sc: Scenario, section: Any, base_dir: Path,
                     spacecraft_body: Shape | None = None) -> None:
-    """Build the scenario system's collision scene (issue #30) and note what it is made of."""
+    """Build the scenario system's collision scene (issue #30) and note what it is made of.
+
+    From the ``geometry`` section (:class:`GeometrySpec`), the URDF's ``<collision>`` elements
+    and ``payload.shape``; ``spacecraft_body`` (the nodes' ``spacecraft_body_*`` parameters)
+    replaces ``geometry.spacecraft``.  Malformed task poses fail here too (at load time).
+    """
+    _ = sc.ee_trajectory, sc.ee_displacement
     spec = GeometrySpec.parse(section, base_dir)
     if spacecraft_body is not None:
         if spec.spacecraft is not None:
