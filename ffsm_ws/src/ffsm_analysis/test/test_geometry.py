@@ -130,6 +130,8 @@ def test_a_straight_line_through_the_body_binds_on_clearance_with_its_pair(cube)
     assert res.competent and 0.0 < res.lambda_max < 0.25
     assert res.binding.kind == ConstraintKind.CLEARANCE
     assert cube.system.geometry.pair_names[res.binding.index] == 'link3 | spacecraft'
+    assert res.binding.label == 'link3 | spacecraft'
+    assert 'bound by clearance link3 | spacecraft' in res.summary(cube.system.joint_names)
     assert res.binding.time > 70.0
     assert res.motion.min_clearance[0] >= 0.0
     above = tr.simulate(cube.payload, res.lambda_max + 0.02)
@@ -168,6 +170,7 @@ def test_an_initial_configuration_in_collision_is_flagged(cube):
     assert run.violation.kind == ConstraintKind.CLEARANCE and run.violation.time == 0.0
     assert run.times.size == 1
     assert s.geometry.pair_names[run.violation.index] == 'link3 | spacecraft'
+    assert run.violation.describe(s.joint_names).startswith('clearance link3 | spacecraft at')
     d, name = s.geometry.closest(s.model, s.model.createData(), s.geometry.create_data(), tr.q0)
     assert d == pytest.approx(run.violation.value) and d < -0.1 and name == 'link3 | spacecraft'
     assert not evaluate_mlcc(tr, cube.payload, cube.search).competent
@@ -342,3 +345,18 @@ def test_payload_shape_from_yaml():
     p = Payload(1.0, [1.0, 1.0, 1.0], [0.0, 0.0, 0.0],
                 shape=Shape.parse({'box': [1, 2, 3], 'xyz': [0, 0, 1]}, 'payload.shape'))
     assert p.shape.size == (1.0, 2.0, 3.0) and p.shape.pose[2] == 1.0
+
+
+def test_the_breakdown_names_clearance_and_its_pair(cube):
+    """One computation feeds the binding, the clearance row of family_limits and margins."""
+    from ffsm_analysis.capacity.breakdown import evaluate_capacity
+
+    tr = TrajectoryTracker(cube.system, cube.task(cube.configuration('B')), _limits(cube, 0.0))
+    res = evaluate_capacity(tr, cube.payload, cube.search)
+    row = {c.name: c for c in res.family_limits}['clearance']
+    assert row.binds and row.label == 'link3 | spacecraft'
+    assert res.lambda_max <= row.lambda_limit < res.lambda_max + 0.01   # Eq. 21 stop: 1 cm
+    assert res.binding.kind == ConstraintKind.CLEARANCE and res.binding.label == row.label
+    margins = res.motion.family_margins()
+    assert margins['clearance'] == pytest.approx(res.motion.min_clearance[0])
+    assert 0.0 <= margins['clearance'] < 0.05

@@ -52,6 +52,7 @@ class FamilyCapacity:
     index: int = -1
     time: float = math.nan
     evaluations: int = 0
+    label: str = ''              # the index's name when the run names it (a clearance pair)
 
 
 @dataclass
@@ -92,6 +93,7 @@ class _RunCache:
             if bad.size:
                 r = int(bad[0]) + (1 if f.after_step else 0)
                 v = f.violation(x[r], int(np.argmax(ex[bad[0]])), float(res.times[r]))
+                v.label = res.index_label(v.kind, v.index)
             out[f.name] = _Outcome(v, v is None)
         out['singularity'] = _Outcome(singular, singular is None)
         return out
@@ -128,7 +130,7 @@ def family_capacities(tracker: TrajectoryTracker, payload: Payload,
             binds=bool(above) or not sr.competent,
             index=int(v.index) if v is not None else -1,
             time=float(v.time) if v is not None else math.nan,
-            evaluations=sr.evaluations))
+            evaluations=sr.evaluations, label=v.label if v is not None else ''))
     return out
 
 

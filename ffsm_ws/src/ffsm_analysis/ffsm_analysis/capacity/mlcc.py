@@ -28,7 +28,7 @@ import time
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ffsm_analysis.model.payload import check_coefficient
-from ffsm_analysis.motion.constraints import Binding, ConstraintKind, index_name
+from ffsm_analysis.motion.constraints import Binding, ConstraintKind
 
 if TYPE_CHECKING:
     from ffsm_analysis.model.payload import Payload
@@ -177,7 +177,7 @@ class MlccResult:
         b = self.binding
         if b.kind == ConstraintKind.NONE:
             return f'{head}: no constraint binds up to lambda_upper {self.lambda_upper:g}'
-        name = index_name(b.kind, b.index, list(joint_names or []))
+        name = b.name(list(joint_names or []))
         text = f'{head}, bound by {b.kind_name}' + (f' {name}' if name else '')
         if math.isfinite(b.time):
             text += f' at t = {b.time:.1f} s'

@@ -406,10 +406,11 @@ class Violation:
     time: float
     value: float
     limit: float
+    label: str = ''                # the index's name when the family names it per run (clearance)
 
     def describe(self, joint_names: list[str]) -> str:
         """Human-readable one-liner."""
-        name = index_name(self.kind, self.index, joint_names) or '-'
+        name = self.label or index_name(self.kind, self.index, joint_names) or '-'
         return (f'{kind_name(self.kind)} {name} at t = {self.time:.1f} s: value '
                 f'{self.value:.6g} vs limit {self.limit:.6g}')
 
@@ -428,6 +429,7 @@ class Binding:
     time: float
     value: float
     limit: float
+    label: str = ''                # the index's name when the run names it (clearance: the pair)
 
     @property
     def kind_name(self) -> str:
@@ -442,10 +444,15 @@ class Binding:
     @classmethod
     def of(cls, items: Any) -> Binding:
         """From a Violation or Binding (anything with the five attributes) or a 5-tuple."""
+        label = str(getattr(items, 'label', '') or '')
         if hasattr(items, 'kind'):
             items = (items.kind, items.index, items.time, items.value, items.limit)
-        kind, index, t, value, limit = items
-        return cls(as_kind(kind), int(index), float(t), float(value), float(limit))
+        kind, index, t, value, limit = items[:5]
+        return cls(as_kind(kind), int(index), float(t), float(value), float(limit), label)
+
+    def name(self, joint_names: list[str]) -> str:
+        """The constrained index's name: the run's label, else :func:`index_name`."""
+        return self.label or index_name(self.kind, self.index, joint_names)
 
 
 # --- constraint families ------------------------------------------------------------------------
@@ -798,17 +805,16 @@ def limit_field(name: str) -> LimitField:
     raise LimitsError(f'limits.{name}: not a limit of a registered constraint family')
 
 
-def index_name(kind: int, index: int, joint_names: list[str],
-               pair_names: list[str] | tuple[str, ...] = ()) -> str:
+def index_name(kind: int, index: int, joint_names: list[str]) -> str:
     """Name of constraint ``index`` of family ``kind``: a joint, an Euler axis, ...; '' if none.
 
-    A collision pair for the clearance family (``pair_names``: the scene's ``pair_names``).
+    A posthoc family's indices (clearance: collision pairs) are named by the run that measured
+    them (``Violation.label``, ``Binding.label``), not here.
     """
     cls = family_class(kind)
-    if cls is None or index < 0:
+    if cls is None or index < 0 or cls.posthoc:
         return ''
-    labels: Any = (cls.labels if cls.labels is not None
-                   else pair_names if cls.posthoc else joint_names)
+    labels: Any = cls.labels if cls.labels is not None else joint_names
     return str(labels[index]) if index < len(labels) else ''
 
 

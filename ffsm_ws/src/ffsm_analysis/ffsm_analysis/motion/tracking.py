@@ -25,6 +25,7 @@ error, and the simulation stops at the first violation when ``early_exit`` is se
 from __future__ import annotations
 
 from collections.abc import Callable
+import dataclasses
 from dataclasses import dataclass, field
 import math
 from typing import Any
@@ -261,7 +262,16 @@ class TrackingResult:
         f = family_of(self.families(), kind)
         if f is None:
             return Binding.of((kind, index, math.nan, math.nan, math.nan))
-        return Binding.of((f.kind, index, *f.peak(self.series(f.quantity), self.times, index)))
+        b = Binding.of((f.kind, index, *f.peak(self.series(f.quantity), self.times, index)))
+        return dataclasses.replace(b, label=self.index_label(kind, index))
+
+    def index_label(self, kind: int, index: int) -> str:
+        """The run's own name of constraint ``index`` of ``kind`` (a clearance pair; else '')."""
+        if int(kind) != int(ConstraintKind.CLEARANCE) or index < 0:
+            return ''
+        scene = self.scene if self.scene is not None else (
+            self.tracker.system.geometry if self.tracker is not None else None)
+        return scene.pair_names[index] if scene is not None and index < scene.size else ''
 
     def binding(self) -> Binding:
         """Constraint closest to its boundary, scored by margin / tolerance.
@@ -407,7 +417,8 @@ class TrajectoryTracker:
         if found is None:
             return rec
         j, pair, d = found
-        rec.violation = Violation(fam.kind, pair, float(self.path.times[j]), d, fam.limit)
+        rec.violation = Violation(fam.kind, pair, float(self.path.times[j]), d, fam.limit,
+                                  scene.pair_names[pair])
         if spec.early_exit:
             rec.done = j + 1
         return rec

@@ -21,7 +21,6 @@ from ffsm_analysis.motion.constraints import (
     ConstraintLimits,
     LimitField,
     LimitsError,
-    index_name,
     registered_families,
 )
 from ffsm_msgs.msg import (
@@ -134,7 +133,7 @@ def binding_to_msg(binding: Any, joint_names: list[str]) -> BindingConstraint:
     """A Binding (or Violation, or 5-tuple) -> BindingConstraint (KIND_NONE: index -1, zeros)."""
     b = Binding.of(binding)
     return BindingConstraint(kind=int(b.kind), kind_name=b.kind_name, index=b.index,
-                             name=index_name(b.kind, b.index, joint_names), time=_f(b.time),
+                             name=b.name(joint_names), time=_f(b.time),
                              value=_f(b.value), limit=_f(b.limit))
 
 

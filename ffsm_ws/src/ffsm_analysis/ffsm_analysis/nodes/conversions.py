@@ -251,7 +251,8 @@ def capacity_to_msg(cap: Any, joint_names: list[str]) -> ConstraintCapacity:
     return ConstraintCapacity(kind=int(cap.kind), kind_name=cap.name,
                               lambda_limit=_f(cap.lambda_limit), binds=bool(cap.binds),
                               index=int(cap.index),
-                              name=index_name(cap.kind, int(cap.index), joint_names),
+                              name=(getattr(cap, 'label', '')
+                                    or index_name(cap.kind, int(cap.index), joint_names)),
                               time=_f(cap.time))
 
 
