@@ -54,7 +54,6 @@ from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_durati
 from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.capacity.time_optimal import time_optimal_timing
 from ffsm_analysis.model.mounting import SpacecraftSpec
-from ffsm_analysis.motion import kernel
 from ffsm_analysis.motion.ik import solve_initial_configuration
 from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
 from ffsm_analysis.nodes import (
@@ -72,11 +71,13 @@ from ffsm_analysis.nodes import conversions as cv
 from ffsm_analysis.nodes import requests as rq
 from ffsm_analysis.nodes import trajectory_goal as tg
 from ffsm_analysis.nodes.bounds import RequestBounds, capacity_runs, search_runs
+from ffsm_analysis.nodes.jobs import job_executor
+from ffsm_analysis.nodes.pricing import Pricing
 from ffsm_analysis.optimization.initial_configuration import optimize_initial_configuration
+from ffsm_analysis.optimization.stopping import final_cancel
 from ffsm_analysis.optimization.trajectory_optimization import optimize_trajectory
 from ffsm_analysis.scenario.config import ScenarioSource
 from ffsm_analysis.scenario.describe import describe_robot
-from ffsm_analysis.scenario.parallel import make_executor
 from ffsm_analysis.scenario.problem import Problem
 from ffsm_analysis.study.atlas import AtlasSpec, run_atlas
 from ffsm_analysis.study.curves import lambda_grid
@@ -194,10 +195,9 @@ class AnalysisNode(Node):
         self.source = ScenarioSource(str(name), str(urdf), ee, spacecraft)
         self.compute_scenario = load_node_scenario(self, self.source)
         self.ik_scenario = load_node_scenario(self, self.source)
-        for note in self.compute_scenario.notes:
-            self.get_logger().warning(note)
-        for warning in self.compute_scenario.warnings:
-            self.get_logger().warning(warning)
+        for line in (*self.compute_scenario.notes, *self.compute_scenario.warnings):
+            self.get_logger().warning(line)
+        self.pricing = self._calibrate()
         self.get_logger().info('limits from: ' + ', '.join(
             f'{k} {v}' for k, v in self.compute_scenario.limit_sources.items()))
         self.scenario_name = self.compute_scenario.name
@@ -251,29 +251,44 @@ class AnalysisNode(Node):
         # Everything but publish_motion_in_result is read once: later changes are refused.
         freeze_parameters(self, {'publish_motion_in_result': lambda v: ''})
 
+    def _calibrate(self) -> Pricing:
+        """Per-path costs measured on this machine and scenario (issue #31, R2)."""
+        pricing = Pricing.measured(self.compute_scenario)
+        self.get_logger().info(f'prices measured in {pricing.measured_in:.2f} s: '
+                               f'{pricing.summary()}')
+        return pricing
+
     def request_stop(self) -> None:
         """Shutdown: running optimizations and sweeps stop within one evaluation."""
         self._stopping.set()
 
-    def _deadline(self) -> Deadline:
-        """The wall-clock deadline of one service request (``max_service_seconds``)."""
-        return Deadline(self.bounds.max_service_seconds, 'max_service_seconds', self._stopping)
+    def _deadline(self, price: float) -> Deadline:
+        """The stop of one service request: 2x its price, at most ``max_service_seconds``."""
+        return self.pricing.deadline(self.bounds, price, 'max_service_seconds', self._stopping)
+
+    def _job_deadline(self, price: float, goal_handle: Any) -> Deadline:
+        """The stop of one job: 2x its price, at most ``max_job_seconds``, or its cancel."""
+        return self.pricing.deadline(self.bounds, price, 'max_job_seconds', self._stopping,
+                                     lambda: self._canceled(goal_handle))
+
+    def _service_price(self, work: list[tuple[int, int]], tracker: Any, what: str) -> float:
+        """Price of a service's tracking ``work`` (refused over ``max_service_seconds``)."""
+        return self.pricing.price(self.bounds, work, self.pricing.tracker_path(tracker), what,
+                                  'max_service_seconds')
 
     def _job_effort(self, problem: Problem, per_item_runs: int, items: int,
-                    what: str) -> None:
-        """Refuse an optimization/sweep whose predicted CPU time exceeds ``max_job_seconds``.
+                    what: str, extra_runs: int = 0) -> float:
+        """Price of an optimization/sweep (CPU s), refused over ``max_job_seconds``.
 
         ``problem``: from :func:`~ffsm_analysis.nodes.requests.job_problem` (every task field
-        resolved).
+        resolved); ``extra_runs``: runs of the master's final evaluations.
         """
         t = problem.task
-        path = kernel.cost_path(int(t.mode or 1), float(t.feedback_gain or 0.0), t.momentum,
-                                t.redundancy or 'min_norm', problem.limits,
-                                getattr(t.base_control, 'mode', 'free_floating'))
         duration = (t.ee_trajectory.duration if t.ee_trajectory is not None
                     else float(t.total_time))
         samples = int(round(duration / float(t.dt))) + 1
-        self.bounds.effort(per_item_runs * items, samples, path, what, 'max_job_seconds')
+        return self.pricing.price(self.bounds, [(per_item_runs * items + extra_runs, samples)],
+                                  self.pricing.problem_path(problem), what, 'max_job_seconds')
 
     def _canceled(self, goal_handle: Any = None) -> bool:
         return self._stopping.is_set() or bool(
@@ -287,14 +302,14 @@ class AnalysisNode(Node):
         return task, payload, TrajectoryTracker(sc.system, task, limits)
 
     def _bisection_runs(self, lo: float, hi: float, dt: float, lo_field: str,
-                        hi_field: str) -> int:
-        """Priced samples of ``minimum_duration``'s bisection on [lo, hi] (0 < lo < hi)."""
+                        hi_field: str) -> list[tuple[int, int]]:
+        """Priced (runs, samples) of ``minimum_duration``'s bisection on [lo, hi] (0 < lo < hi)."""
         if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo < hi):
             raise cv.RequestError(f'{lo_field}, {hi_field}: need 0 < {lo_field} < {hi_field} s, '
                                   f'got {lo:g}, {hi:g}')
         self.bounds.samples(hi, dt)
         steps = int(np.ceil(np.log2(max((hi - lo) / dt, 2.0)))) + 2
-        return steps * (int(round(hi / dt)) + 1)
+        return [(steps, int(round(hi / dt)) + 1)]
 
     @error_boundary('evaluate_mlcc', in_result(MlccResult))
     def _evaluate_mlcc(self, request: EvaluateMlcc.Request,
@@ -304,11 +319,10 @@ class AnalysisNode(Node):
         task, payload, tracker = self._problem(request)
         search = rq.search_from_msgs(request.search, sc, self.bounds)
         payload.check_up_to(search.lambda_upper)
-        self.bounds.effort(capacity_runs(search.initial_step, search.max_refinements,
-                                         search.lambda_upper, len(tracker.families)),
-                           tracker.path.samples, kernel.tracker_cost_path(tracker),
-                           'evaluate_mlcc', 'max_service_seconds')
-        deadline = self._deadline()
+        price = self._service_price([(capacity_runs(
+            search.initial_step, search.max_refinements, search.lambda_upper,
+            len(tracker.families)), tracker.path.samples)], tracker, 'evaluate_mlcc')
+        deadline = self._deadline(price)
         try:
             res = evaluate_capacity(tracker, payload, search, self.near_singular, deadline)
         except RunCanceled as exc:
@@ -340,15 +354,13 @@ class AnalysisNode(Node):
         durations = rq.durations_from_msg(request.durations, task.dt, self.bounds)
         per_run = capacity_runs(search.initial_step, search.max_refinements,
                                 search.lambda_upper, len(tracker.families))
-        runs = sum(per_run * (int(round(d / task.dt)) + 1) for d in durations)
+        work = [(per_run, int(round(d / task.dt)) + 1) for d in durations]
         lam = float(request.payload_lambda)
         lo, hi = float(request.min_duration), float(request.max_duration)
         if lam:
             rq.payload_coefficient(lam, payload, self.bounds, positive=True)
-            runs += self._bisection_runs(lo, hi, task.dt, 'min_duration', 'max_duration')
-        self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
-                           'capacity_vs_duration', 'max_service_seconds')
-        deadline = self._deadline()
+            work += self._bisection_runs(lo, hi, task.dt, 'min_duration', 'max_duration')
+        deadline = self._deadline(self._service_price(work, tracker, 'capacity_vs_duration'))
         try:
             points = capacity_vs_duration(sc.system, task, tracker.limits, payload,
                                           durations, search, self.near_singular, deadline)
@@ -384,13 +396,11 @@ class AnalysisNode(Node):
         lam = rq.payload_coefficient(request.payload_lambda, payload, self.bounds)
         settings = rq.time_optimal_settings(request, tracker.path.samples, self.bounds)
         lo, hi = float(request.uniform_min_duration), float(request.uniform_max_duration)
-        runs = tracker.path.samples + (settings.max_retries + 1) * settings.max_samples
+        work = [(1, tracker.path.samples), (settings.max_retries + 1, settings.max_samples)]
         if lo or hi:
-            runs += self._bisection_runs(lo, hi, task.dt, 'uniform_min_duration',
+            work += self._bisection_runs(lo, hi, task.dt, 'uniform_min_duration',
                                          'uniform_max_duration')
-        self.bounds.effort(runs, 1, kernel.tracker_cost_path(tracker),
-                           'time_optimal_timing', 'max_service_seconds')
-        deadline = self._deadline()
+        deadline = self._deadline(self._service_price(work, tracker, 'time_optimal_timing'))
         try:
             res = time_optimal_timing(sc.system, task, tracker.limits, payload, lam,
                                       settings, deadline)
@@ -428,9 +438,8 @@ class AnalysisNode(Node):
         sc = self.compute_scenario
         _, payload, tracker = self._problem(request)
         lam = rq.feasibility_lambda(request, payload, self.bounds)
-        self.bounds.effort(1, tracker.path.samples, kernel.tracker_cost_path(tracker),
-                           'check_payload_feasibility', 'max_service_seconds')
-        deadline = self._deadline()
+        deadline = self._deadline(self._service_price([(1, tracker.path.samples)], tracker,
+                                                      'check_payload_feasibility'))
         try:
             res = check_feasibility(tracker, payload, lam, deadline)
         except RunCanceled as exc:
@@ -499,10 +508,12 @@ class AnalysisNode(Node):
         total = int(settings.get('generations', sc.pso.get('generations', 100)))
         swarm = int(settings.get('particles', sc.pso.get('particles', 100)))
         st = problem.search
-        self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
-                                                st.lambda_upper), swarm * total,
-                         'optimize_initial_configuration')
-        return problem, settings, bounds, workers, total
+        final = capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper,
+                              len(problem.limits.families()))     # the best seed's breakdown
+        price = self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
+                                                      st.lambda_upper), swarm * total,
+                                 'optimize_initial_configuration', final)
+        return problem, settings, bounds, workers, total, price
 
     def _check_sweep(self, goal: Any) -> tuple:
         """Parse and price a sweep goal (raises naming the field); no folder is created."""
@@ -516,10 +527,10 @@ class AnalysisNode(Node):
             raise cv.RequestError('lambda_grid_points: need at least 2 points')
         output_target(self.output_root, str(goal.output_dir), 'output_dir', create=False)
         st = problem.search
-        self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
-                                              st.lambda_upper) + points, n,
-                         'analyze_capacity')
-        return problem, n, points
+        price = self._job_effort(problem, search_runs(st.initial_step, st.max_refinements,
+                                                      st.lambda_upper) + points, n,
+                                 'analyze_capacity')
+        return problem, n, points, price
 
     def _optimize_service(self, request: OptimizeInitialConfiguration.Request,
                           response: OptimizeInitialConfiguration.Response
@@ -585,19 +596,18 @@ class AnalysisNode(Node):
                 error_msg='an initial-configuration optimization is already running')
         try:
             sc = self.compute_scenario
-            problem, settings, bounds, workers, total = self._check_optimize(request)
+            problem, settings, bounds, workers, total, price = self._check_optimize(request)
             workers = workers or self.bounds.max_workers
             minimize = settings.pop('minimize', False)
             scenario = self.source
-            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
-                                lambda: self._canceled(goal_handle))
+            canceled = self._job_deadline(price, goal_handle)
 
             def progress(generation: int, best: float, evaluations: int, _elapsed: float) -> bool:
                 if feedback is not None:
                     feedback(generation, total, best, evaluations)
                 return bool(canceled())
 
-            executor = make_executor(workers, self.dask_address, scenario=scenario)
+            executor = job_executor(workers, self.dask_address, scenario)
             try:
                 res = optimize_initial_configuration(
                     problem, settings, executor, progress, minimize=minimize, bounds=bounds,
@@ -634,10 +644,9 @@ class AnalysisNode(Node):
 
         def run(result: AnalyzeCapacity.Result) -> bool:
             goal = goal_handle.request
-            problem, n, points = self._check_sweep(goal)
+            problem, n, points, price = self._check_sweep(goal)
             target = output_target(self.output_root, str(goal.output_dir), 'output_dir')
-            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
-                                lambda: self._canceled(goal_handle))
+            canceled = self._job_deadline(price, goal_handle)
 
             def progress(done: int, total: int, _elapsed: float) -> None:
                 goal_handle.publish_feedback(AnalyzeCapacity.Feedback(
@@ -645,8 +654,7 @@ class AnalysisNode(Node):
                     elapsed=cv.sec_to_duration(time.perf_counter() - t0)))
 
             scenario = self.source
-            executor = make_executor(self.bounds.max_workers, self.dask_address,
-                                     scenario=scenario)
+            executor = job_executor(self.bounds.max_workers, self.dask_address, scenario)
             try:
                 r = configuration_sweep(problem, n, int(goal.seed), lambda_grid(points),
                                         executor, progress, canceled)
@@ -664,7 +672,7 @@ class AnalysisNode(Node):
         return self._job(goal_handle, AnalyzeCapacity.Result(), 'analyze_capacity', run)
 
     # --- capacity atlas (issue #24): goals x orientations x configurations ----------------------
-    def _check_atlas(self, goal: Any) -> tuple[AtlasSpec, int]:
+    def _check_atlas(self, goal: Any) -> tuple[AtlasSpec, int, float]:
         """Parse and price an atlas goal (raises naming the field); nothing is computed."""
         spec = rq.atlas_spec(goal, self.source, self.compute_scenario, self.bounds)
         n = len(spec.configurations) + spec.ik_seeds
@@ -676,8 +684,9 @@ class AnalysisNode(Node):
         runs = (capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 6)
                 if goal.breakdown else search_runs(st.initial_step, st.max_refinements,
                                                    st.lambda_upper))
-        self._job_effort(spec.problem, runs, n, 'compute_atlas')
-        return spec, n
+        # + the chunk-size measurement (two cells) and the IK of the seeds in this process
+        price = self._job_effort(spec.problem, runs, n + 2, 'compute_atlas')
+        return spec, n, price
 
     def _atlas_execute(self, goal_handle: Any) -> ComputeAtlas.Result:
         """Compute or resume an atlas into ``output_root/output_name`` (Parquet chunks)."""
@@ -685,10 +694,9 @@ class AnalysisNode(Node):
 
         def run(result: ComputeAtlas.Result) -> bool:
             goal = goal_handle.request
-            spec, _ = self._check_atlas(goal)
+            spec, _, price = self._check_atlas(goal)
             target = output_target(self.output_root, str(goal.output_name), 'output_name')
-            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
-                                lambda: self._canceled(goal_handle))
+            canceled = self._job_deadline(price, goal_handle)
 
             def progress(done: int, total: int, best: float, _elapsed: float,
                          computed: int) -> None:
@@ -700,11 +708,14 @@ class AnalysisNode(Node):
                     cells_per_second=rate, elapsed=cv.sec_to_duration(t),
                     eta=cv.sec_to_duration((total - done) / rate if rate > 0 else 0.0)))
 
-            executor = make_executor(self.bounds.max_workers, self.dask_address,
-                                     scenario=self.source)
+            executor = job_executor(self.bounds.max_workers, self.dask_address, self.source)
             try:
                 r = run_atlas(spec, target, executor, resume=bool(goal.resume),
                               progress=progress, cancel=canceled)
+            except RunCanceled:         # in the chunk-size measurement, before any chunk
+                result.error_code = ComputeAtlas.Result.CANCELED
+                result.error_msg = f'{canceled.message()} before the first chunk'
+                return True
             finally:
                 executor.close(terminate=canceled())
             s = r.summary
@@ -730,14 +741,16 @@ class AnalysisNode(Node):
     def _trajectory_goal(self, goal: OptimizeTrajectory.Goal) -> GoalResponse:
         return self._screen_goal(goal, 'optimize_trajectory', self._check_trajectory)
 
-    def _check_trajectory(self, goal: Any) -> tg.TrajectoryGoal:
+    def _check_trajectory(self, goal: Any) -> tuple[tg.TrajectoryGoal, float]:
         """Parse and price an optimize_trajectory goal (raises naming the field)."""
         g = tg.parse_goal(goal, self.compute_scenario, self.bounds)
         runs, samples = tg.goal_runs(g)
-        path = kernel.cost_path(int(g.task.mode), float(g.task.feedback_gain), g.task.momentum,
-                                g.task.redundancy, g.limits)
-        self.bounds.effort(runs, samples, path, 'optimize_trajectory', 'max_job_seconds')
-        return g
+        path = self.pricing.task_path(int(g.task.mode), float(g.task.feedback_gain),
+                                      g.task.momentum, g.task.redundancy, g.limits,
+                                      getattr(g.task.base_control, 'mode', 'free_floating'))
+        price = self.pricing.price(self.bounds, [(runs, samples)], path, 'optimize_trajectory',
+                                   'max_job_seconds')
+        return g, price
 
     def _trajectory_execute(self, goal_handle: Any) -> OptimizeTrajectory.Result:
         """CMA-ES / PSO over free paths, each candidate scored by the MLCC search."""
@@ -745,9 +758,8 @@ class AnalysisNode(Node):
 
         def run(result: OptimizeTrajectory.Result) -> bool:
             sc = self.compute_scenario
-            g = self._check_trajectory(goal_handle.request)
-            canceled = Deadline(self.bounds.max_job_seconds, 'max_job_seconds', self._stopping,
-                                lambda: self._canceled(goal_handle))
+            g, price = self._check_trajectory(goal_handle.request)
+            canceled = self._job_deadline(price, goal_handle)
 
             def progress(evaluations: int, best: float, _elapsed: float) -> bool:
                 goal_handle.publish_feedback(OptimizeTrajectory.Feedback(
@@ -757,23 +769,24 @@ class AnalysisNode(Node):
                 return bool(canceled())
 
             problem = g.problem(self.source)
-            executor = make_executor(self.bounds.max_workers, self.dask_address,
-                                     scenario=self.source)
+            executor = job_executor(self.bounds.max_workers, self.dask_address, self.source)
             try:
                 res = optimize_trajectory(problem, g.task.q_ini, g.space, g.payload, g.search,
                                           g.settings, executor, progress, canceled,
                                           self.near_singular)
             finally:
                 executor.close(terminate=canceled())
-            # What the client gets is the message: its MLCC is recomputed from the trajectory
-            # as read back from it (ns times, quaternions), so feeding it back reproduces it.
             traj = tg.round_trip(res.trajectory)
-            task = dataclasses.replace(g.task, ee_trajectory=traj)
-            mlcc = evaluate_capacity(TrajectoryTracker(sc.system, task, g.limits), g.payload,
-                                     g.search, self.near_singular)
-            res.mlcc = mlcc
-            names, motion = sc.system.joint_names, bool(goal_handle.request.include_motion)
             result.ee_trajectory = tg.trajectory_to_msg(traj)
+            mlcc = self._read_back_mlcc(g, traj, res, canceled)
+            if mlcc is None:                # stopped before the best path's MLCCs were known
+                tg.result_to_msg(res, result)
+                result.canceled, result.error_code = True, result.CANCELED
+                result.error_msg = (f'{canceled.message()}; ee_trajectory and the counts hold '
+                                    'the best path so far, its MLCC was not computed')
+                return True
+            task = dataclasses.replace(g.task, ee_trajectory=traj)
+            names, motion = sc.system.joint_names, bool(goal_handle.request.include_motion)
             result.mlcc = self._warn(cv.mlcc_to_msg(mlcc, task, g.payload, names, True))
             self.result_pub.publish(result.mlcc)     # the planner republishes its motion
             if not motion:
@@ -793,6 +806,27 @@ class AnalysisNode(Node):
             return bool(res.canceled)
 
         return self._job(goal_handle, OptimizeTrajectory.Result(), 'optimize_trajectory', run)
+
+    def _read_back_mlcc(self, g: tg.TrajectoryGoal, traj: Any, res: Any,
+                        canceled: Deadline) -> Any:
+        """The MLCC of the trajectory as the client reads it back (None: stopped first).
+
+        What the client gets is the message: its MLCC is recomputed from the trajectory as read
+        back from it (ns times, quaternions), so feeding it back reproduces it.  Priced (the
+        fourth final evaluation) and stopped by the job's cancel and deadline.
+        """
+        if res.mlcc is None:
+            return None
+        task = dataclasses.replace(g.task, ee_trajectory=traj)
+        stop = final_cancel(canceled, bool(res.canceled))
+        try:
+            res.mlcc = evaluate_capacity(TrajectoryTracker(self.compute_scenario.system, task,
+                                                           g.limits), g.payload, g.search,
+                                         self.near_singular, stop)
+        except RunCanceled:
+            res.canceled = True
+            return None
+        return res.mlcc
 
     def _job(self, goal_handle: Any, result: Any, what: str, run: Any) -> Any:
         """One analysis job at a time (BUSY otherwise), behind one error boundary.

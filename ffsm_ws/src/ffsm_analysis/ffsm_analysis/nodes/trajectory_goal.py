@@ -126,7 +126,9 @@ def goal_runs(g: TrajectoryGoal) -> tuple[int, int]:
     """Worst-case tracking runs and samples per run of a goal (for the effort budget)."""
     st = g.search
     per = search_runs(st.initial_step, st.max_refinements, st.lambda_upper)
-    final = 3 * capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper, 4)
+    # the four final evaluations: the optimum, the two straight lines, the optimum as read back
+    final = 4 * capacity_runs(st.initial_step, st.max_refinements, st.lambda_upper,
+                              len(g.limits.families()))
     samples = int(round(g.space.duration_max / g.task.dt)) + 1
     return g.settings.budget * per + final, samples
 

@@ -37,8 +37,9 @@ import numpy as np
 from ffsm_analysis.capacity.breakdown import evaluate_capacity
 from ffsm_analysis.capacity.mlcc import MlccResult, evaluate_mlcc
 from ffsm_analysis.motion.ik import IkResult
-from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
 from ffsm_analysis.optimization.pso import PsoSettings, check_bounds, particle_swarm
+from ffsm_analysis.optimization.stopping import final_cancel
 from ffsm_analysis.scenario.parallel import Executor, SerialExecutor
 from ffsm_analysis.scenario.problem import Problem, as_problem
 
@@ -109,16 +110,36 @@ class SeedFitness:
         return evaluate_seed(self.problem, self.minimize, q_r)
 
 
-def _best_mlcc(problem: Problem, q_r: np.ndarray, breakdown: float | None
+def _best_mlcc(problem: Problem, q_r: np.ndarray, breakdown: float | None,
+               cancel: Callable[[], bool] | None = None
                ) -> tuple[IkResult, MlccResult | None]:
-    """The best seed's IK and its MLCC recomputed here (with the capacity breakdown if asked)."""
+    """The best seed's IK and its MLCC recomputed here (with the capacity breakdown if asked).
+
+    Every run takes ``cancel()``; a stopped MLCC is None (the IK is bounded by its iterations).
+    """
     payload, _, search = problem.resolved()
     ik, tracker = problem.solve_seed(q_r)
     if tracker is None:
         return ik, None
-    if breakdown is not None:
-        return ik, evaluate_capacity(tracker, payload, search, breakdown)
-    return ik, evaluate_mlcc(tracker, payload, search)
+    try:
+        if breakdown is not None:
+            return ik, evaluate_capacity(tracker, payload, search, breakdown, cancel)
+        return ik, evaluate_mlcc(tracker, payload, search, cancel=cancel)
+    except RunCanceled:
+        return ik, None
+
+
+def _final(problem: Problem, pr: Any, breakdown: float | None,
+           cancel: Callable[[], bool] | None) -> tuple[IkResult | None, MlccResult | None, bool]:
+    """IK, MLCC and ``canceled`` of the swarm's best seed (none before a first generation).
+
+    The MLCC takes ``cancel()``; after a stop only a short grace (``optimization.stopping``):
+    a stopped MLCC is None, and the run then counts as canceled.
+    """
+    if not pr.generations_done:
+        return None, None, bool(pr.canceled)
+    ik, mlcc = _best_mlcc(problem, pr.x_best, breakdown, final_cancel(cancel, pr.canceled))
+    return ik, mlcc, bool(pr.canceled or (mlcc is None and ik.success))
 
 
 class _SwarmMap:
@@ -193,7 +214,8 @@ def optimize_initial_configuration(
     to stop after the current generation.  ``minimize=True`` is the contrast run (smallest MLCC).
     ``cache`` skips re-evaluating bit-identical seeds.  ``cancel()`` is polled between particle
     evaluations: True stops the run within one evaluation (the interrupted generation is
-    discarded, the best so far returned with ``canceled``).  ``breakdown`` (a near-singular
+    discarded, the best so far returned with ``canceled``; its MLCC too: :func:`_final`).
+    ``breakdown`` (a near-singular
     threshold): the best configuration's MLCC is recomputed with its capacity breakdown
     (:func:`ffsm_analysis.capacity.breakdown.evaluate_capacity`).
     """
@@ -220,8 +242,7 @@ def optimize_initial_configuration(
 
     pr = particle_swarm(fit, lo, hi, st, map_fn=map_fn, callback=progress)
 
-    # canceled before the first generation was complete: no best seed
-    ik, mlcc = _best_mlcc(problem, pr.x_best, breakdown) if pr.generations_done else (None, None)
+    ik, mlcc, canceled = _final(problem, pr, breakdown, cancel)
     lam = (math.nan if mlcc is None or (not mlcc.competent and minimize)
            else float(mlcc.lambda_max))
     return OptimizationResult(
@@ -230,6 +251,6 @@ def optimize_initial_configuration(
         lambda_best=lam, history=[lambda_of_fitness(f, minimize) for f in pr.history],
         evaluations=pr.evaluations, mlcc_evaluations=stats['mlcc'],
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
-        generations_done=pr.generations_done, canceled=pr.canceled, minimize=bool(minimize),
+        generations_done=pr.generations_done, canceled=canceled, minimize=bool(minimize),
         fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
         settings=st, scenario=problem.label())

@@ -44,9 +44,10 @@ import pinocchio as pin
 from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_capacity
 from ffsm_analysis.capacity.duration import on_control_grid
 from ffsm_analysis.capacity.mlcc import MlccResult, SearchSettings, evaluate_mlcc
-from ffsm_analysis.motion.tracking import TrackingTask, TrajectoryTracker
+from ffsm_analysis.motion.tracking import RunCanceled, TrackingTask, TrajectoryTracker
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError, TrapezoidalProfile
 from ffsm_analysis.optimization.pso import PsoSettings, particle_swarm
+from ffsm_analysis.optimization.stopping import final_cancel
 from ffsm_analysis.scenario.parallel import EvaluationCanceled, Executor, SerialExecutor
 
 METHODS = ('cma', 'pso')
@@ -255,9 +256,10 @@ class TrajectoryOptimizationResult:
     trajectory: EeTrajectory
     x_best: np.ndarray
     duration: float
-    mlcc: MlccResult                     # of ``trajectory`` (with the capacity breakdown)
-    straight: MlccResult                 # the straight line at the task's own timing
-    straight_same_duration: MlccResult   # the straight line at ``duration`` (timing effect only)
+    # None (all three) when a cancel or the deadline stopped their final evaluation
+    mlcc: MlccResult | None              # of ``trajectory`` (with the capacity breakdown)
+    straight: MlccResult | None          # the straight line at the task's own timing
+    straight_same_duration: MlccResult | None   # the straight line at ``duration``
     evaluations: int                     # candidates scored
     tracking_runs: int                   # tracking runs of their MLCC searches
     history: list[float] = field(default_factory=list)   # best lambda_max per generation
@@ -268,6 +270,8 @@ class TrajectoryOptimizationResult:
     @property
     def gain(self) -> float:
         """lambda_max over the straight line's (inf when that is 0)."""
+        if self.mlcc is None or self.straight is None:
+            return math.nan
         base = self.straight.lambda_max
         return self.mlcc.lambda_max / base if base > 0 else math.inf
 
@@ -371,7 +375,9 @@ def optimize_trajectory(problem: Any, q_ini: np.ndarray, space: PathSpace, paylo
     ``problem``: as for :class:`CandidateFitness`.  ``executor.map`` scores each generation
     (serial by default); the result does not depend on it.  ``callback(evaluations,
     best_lambda, elapsed)`` after each generation may return True to stop; ``cancel()`` is polled
-    between candidates (stop within one evaluation, best so far returned, ``canceled``).
+    between candidates (stop within one evaluation, best so far returned, ``canceled``) and
+    by every run of the final evaluations (``optimization.stopping``: after a stop they get a
+    short grace; when that does not suffice the MLCC fields are None).
     """
     t0 = time.perf_counter()
     st = (settings or TrajectorySearch()).validated()
@@ -388,13 +394,18 @@ def optimize_trajectory(problem: Any, q_ini: np.ndarray, space: PathSpace, paylo
     canceled = _search(board, space, st, after_generation)
     traj = space.trajectory(board.x)
     duration = traj.duration
+    stop = final_cancel(cancel, canceled)
 
     def capacity(tracker: TrajectoryTracker) -> MlccResult:
-        return evaluate_capacity(tracker, payload, search, near_singular)
+        return evaluate_capacity(tracker, payload, search, near_singular, stop)
+    try:
+        finals = (capacity(fit.tracker(traj)), capacity(_straight_tracker(fit, space, None)),
+                  capacity(_straight_tracker(fit, space, duration)))
+    except RunCanceled:                 # the cancel or deadline: the path without its MLCCs
+        finals, canceled = (None, None, None), True
     return TrajectoryOptimizationResult(
-        trajectory=traj, x_best=board.x, duration=duration, mlcc=capacity(fit.tracker(traj)),
-        straight=capacity(_straight_tracker(fit, space, None)),
-        straight_same_duration=capacity(_straight_tracker(fit, space, duration)),
+        trajectory=traj, x_best=board.x, duration=duration, mlcc=finals[0],
+        straight=finals[1], straight_same_duration=finals[2],
         evaluations=board.evals, tracking_runs=board.runs, history=board.history,
         wall_time=time.perf_counter() - t0, canceled=canceled, settings=st)
 

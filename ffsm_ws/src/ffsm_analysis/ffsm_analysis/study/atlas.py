@@ -327,7 +327,8 @@ class ChunkJob:
                 for c in cells]
 
 
-def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str, Any]:
+def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
+                  cancel: Callable[[], bool] | None = None) -> dict[str, Any]:
     """One row: the MLCC (Fig. 2) of the straight-line task from q_ini to the cell's goal.
 
     The goal is the start pose displaced by the cell's offset and rotation (Eq. 5's x_e_des).
@@ -357,8 +358,9 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
     try:
         tracker = problem.with_task(ee_pose_des=goal).tracker(q)
         payload, _, search = problem.resolved()
-        m = (evaluate_capacity(tracker, payload, search) if spec.breakdown
-             else evaluate_mlcc(tracker, payload, search, complete_motion=False))
+        m = (evaluate_capacity(tracker, payload, search, cancel=cancel) if spec.breakdown
+             else evaluate_mlcc(tracker, payload, search, complete_motion=False,
+                                cancel=cancel))
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status='error', message=str(exc)[:500])
         return row
@@ -372,14 +374,17 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
 
 
 def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration],
-                         cells: Sequence[Cell]) -> float:
-    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up)."""
-    job = ChunkJob(spec, tuple(configurations))
+                         cells: Sequence[Cell], cancel: Callable[[], bool] | None = None
+                         ) -> float:
+    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up).
+
+    Its runs take ``cancel()`` (``RunCanceled`` ends the measurement, issue #31, R4).
+    """
     as_problem(spec.problem).scenario()
     best = math.inf
     for _ in range(2):
         t0 = time.perf_counter()
-        job(cells[:1])
+        evaluate_cell(spec, configurations[cells[0].configuration], cells[0], cancel)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -591,7 +596,7 @@ def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
         store.remove_stale()
     else:
         if chunk_size is None:
-            cell_s = measure_cell_seconds(spec, confs, cells)
+            cell_s = measure_cell_seconds(spec, confs, cells, cancel)
             size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
                                   workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
         else:
