@@ -13,7 +13,7 @@ from builtin_interfaces.msg import Duration
 import pytest
 from ros_graph import DISCOVERY_S, Rejected, call, ros_graph, run_action, wait_future
 
-from ffsm_analysis.nodes import MAX_MESSAGE, bounds, error_message
+from ffsm_analysis.nodes import MAX_MESSAGE, error_message, pricing
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
 from ffsm_msgs.msg import InitialConfigurationResult, MlccResult, PsoSettings
 from ffsm_msgs.msg import SearchSettings as SearchMsg
@@ -58,7 +58,7 @@ def test_effort_product_is_refused_up_front(ros):
 def test_deadline_cancels_work_that_was_predicted_short(ros, monkeypatch):
     """A prediction that is wrong (here: per-sample costs patched to ~0) cannot hold the node:
     the wall-clock deadline (max_service_seconds, 60 s here; 2 s by patching the node) stops it."""
-    monkeypatch.setattr(bounds, 'SAMPLE_COST_S', {k: 1e-12 for k in bounds.SAMPLE_COST_S})
+    monkeypatch.setattr(ros['analysis'], 'pricing', pricing.fixed({'kernel': 1e-12}))
     monkeypatch.setattr(ros['analysis'].bounds, 'max_service_seconds', 2.0)
     t0 = time.monotonic()
     res = call(ros, EvaluateMlcc, ros['ns'] + '/evaluate_mlcc', _heavy()).result

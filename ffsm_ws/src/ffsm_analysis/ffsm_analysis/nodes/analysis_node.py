@@ -82,7 +82,7 @@ from ffsm_analysis.scenario.problem import Problem
 from ffsm_analysis.study.atlas import AtlasSpec, run_atlas
 from ffsm_analysis.study.curves import lambda_grid
 from ffsm_analysis.study.outputs import default_output_root, output_target
-from ffsm_analysis.study.results_io import write_sweep_outputs
+from ffsm_analysis.study.results_io import write_json, write_sweep_outputs
 from ffsm_analysis.study.sweeps import configuration_sweep
 from ffsm_msgs.action import AnalyzeCapacity, ComputeAtlas, OptimizeTrajectory
 from ffsm_msgs.action import OptimizeInitialConfiguration as OptimizeAction
@@ -662,8 +662,10 @@ class AnalysisNode(Node):
                 executor.close(terminate=canceled())
             cv.sweep_to_result(r, result)
             # Staged, then moved in without following links; sweep.json last (complete).
-            result.output_dir = str(target.write(lambda d: write_sweep_outputs(r, d),
-                                                 last='sweep.json'))
+            # A stopped sweep gets its data, not its figures (matplotlib: seconds to answer).
+            write = ((lambda d: [write_json(r.to_dict(), Path(d) / 'sweep.json')])
+                     if r.canceled else (lambda d: write_sweep_outputs(r, d)))
+            result.output_dir = str(target.write(write, last='sweep.json'))
             if r.canceled:
                 result.error_code = AnalyzeCapacity.Result.CANCELED
                 result.error_msg = canceled.message()
