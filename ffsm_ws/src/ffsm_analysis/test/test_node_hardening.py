@@ -72,12 +72,15 @@ def test_deadline_cancels_work_that_was_predicted_short(ros, monkeypatch):
     assert res.error_code in (0, CANCELED), res.error_msg
 
 
-def test_canceled_optimization_terminates_its_workers(ros):
+def test_canceled_optimization_terminates_its_workers(ros, monkeypatch):
     """Cancel while two workers are each inside a minutes-long particle: answered at once.
 
     Before the fix the pool was shut down *waiting* for the running particles (> 60 s).
     """
     from rclpy.action import ActionClient
+
+    # priced on this machine (issue #31) this goal is hours of CPU: allowed here
+    monkeypatch.setattr(ros['analysis'].bounds, 'max_job_seconds', 1e6)
 
     goal = OptimizeAction.Goal()
     goal.task.control_period = Duration(sec=0, nanosec=10_000_000)       # 8 001 samples
