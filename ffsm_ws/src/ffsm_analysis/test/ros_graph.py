@@ -11,6 +11,7 @@ import rclpy
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 
+from ffsm_analysis.nodes import watch_graph
 from ffsm_analysis.nodes.analysis_node import LATCHED, AnalysisNode
 from ffsm_analysis.nodes.planner_node import PlannerNode
 
@@ -37,6 +38,8 @@ def ros_graph(scenario: str, output_root: Any, namespace: str = 'ffsm',
     analysis = AnalysisNode(context=ctx, namespace=namespace, parameter_overrides=params + [
         Parameter('output_root', value=str(output_root))] + extra)
     planner = PlannerNode(context=ctx, namespace=namespace, parameter_overrides=params)
+    for node in (analysis, planner):          # as spin() does (issue #31, R5)
+        watch_graph(node)
     client = rclpy.create_node('ffsm_test_client', context=ctx)
     # Every goal rejection the analysis node explains, in arrival order (volatile: no history).
     rejections: list[str] = []

@@ -31,6 +31,7 @@
           <topics publish="ALLOW">
             <topic>mlcc_result</topic>
             <topic>goal_rejections</topic>
+            <topic>/diagnostics</topic>
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>
           </topics>
@@ -55,6 +56,7 @@
             <topic>markers</topic>
             <topic>/tf</topic>
             <topic>/tf_static</topic>
+            <topic>/diagnostics</topic>
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>
           </topics>

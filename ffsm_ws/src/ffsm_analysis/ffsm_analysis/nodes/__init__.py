@@ -143,6 +143,24 @@ def require_unique_name(node: Any, wait: float | None = None) -> None:
         time.sleep(0.1)
 
 
+def watch_graph(node: Any) -> Any:
+    """Watch the graph for an impostor of ``node`` while it runs (issue #31, R5).
+
+    Its fully qualified name and every service and action it serves (parameter services aside:
+    a second node of the name doubles those) must stay unique; see :mod:`.graph_watch`.
+    """
+    from ffsm_analysis.nodes.graph_watch import GraphWatch
+
+    name, ns = node.get_name(), node.get_namespace()
+    own = f'{node.get_fully_qualified_name()}/'
+    names = [s for s, _ in node.get_service_names_and_types_by_node(name, ns)
+             if not s.startswith(own)]
+    services = sorted({s for s in names if '/_action/' not in s})
+    actions = sorted({s.split('/_action/')[0] for s in names if '/_action/' in s})
+    node.graph_watch = GraphWatch(node, services, actions)
+    return node.graph_watch
+
+
 def freeze_parameters(node: Any, live: dict[str, Callable[[Any], str]]) -> None:
     """Make every parameter of ``node`` read-only except ``live`` ones (issue #25, N5).
 
@@ -150,12 +168,12 @@ def freeze_parameters(node: Any, live: dict[str, Callable[[Any], str]]) -> None:
     used to be accepted, reported back, and silently never applied.  Now such a change is
     refused (``Trying to set a read-only parameter``).  ``live`` maps the parameters the node
     does read at run time to a check returning '' (valid) or why not; invalid values are
-    refused with that reason.
+    refused with that reason.  ``use_sim_time`` is frozen too (set it at launch).
     """
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
     for name, param in node._parameters.items():
-        if name in live or name == 'use_sim_time':
+        if name in live:            # use_sim_time too: a peer could stop the clock (#31)
             continue
         if node.describe_parameter(name).read_only:
             continue
@@ -246,6 +264,7 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
     try:
         node = make_node()
         require_unique_name(node)
+        watch_graph(node)
         executor = MultiThreadedExecutor(num_threads=threads)
         executor.add_node(node)
         executor.spin()

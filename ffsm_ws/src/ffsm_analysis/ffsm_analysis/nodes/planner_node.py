@@ -32,13 +32,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 import threading
-import time
 import traceback
 from typing import Any
 
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 import numpy as np
-import pinocchio as pin
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -51,7 +49,6 @@ from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.model.link_tree import LinkTree
 from ffsm_analysis.model.scene import motion_scene, robot_description_text
 from ffsm_analysis.motion import kernel
-from ffsm_analysis.motion.plan_check import MOMENTUM_TOLERANCE, momentum_drift
 from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
 from ffsm_analysis.nodes import (
     ConfigurationError,
@@ -69,6 +66,8 @@ from ffsm_analysis.nodes.analysis_node import (
     error_kind,
     load_node_scenario,
 )
+from ffsm_analysis.nodes.motion_check import ResultGate, verify_result
+from ffsm_analysis.nodes.origin import Origin, OriginSubscription
 from ffsm_analysis.scenario.config import ScenarioSource
 from ffsm_analysis.study.outputs import default_output_root, output_target
 from ffsm_msgs.msg import MlccResult, MotionPlan
@@ -97,7 +96,13 @@ class PlannerNode(Node):
         # The node whose mlcc_result the planner republishes (same namespace), see _on_result.
         self.declare_parameter('analysis_node', 'analysis')
         self.analysis_node = str(self.get_parameter('analysis_node').value)
+        # Infeasible motions (plan_motion {publish: true}, results) are not published unless
+        # the operator allows it (issue #31, R1; read-only like every start-up parameter).
+        self.declare_parameter('publish_infeasible', False)
+        self.publish_infeasible = bool(self.get_parameter('publish_infeasible').value)
         self.rejected_results = 0
+        self.last_rejection = ''
+        self.result_gate = ResultGate(self, self.analysis_node)
         urdf = self.get_parameter('robot_description').value
         try:
             spacecraft = declare_spacecraft(self)
@@ -126,8 +131,7 @@ class PlannerNode(Node):
         self.state_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.pose_pub = self.create_publisher(PoseStamped, 'base_pose', 10)
         self.create_service(PlanMotion, 'plan_motion', self._plan, callback_group=group)
-        self.create_subscription(MlccResult, 'mlcc_result', self._on_result, LATCHED,
-                                 callback_group=group)
+        self._subscribe_results(group)
         self._lock = threading.Lock()
         self._playback: MotionPlan | None = None
         self._cursor = 0
@@ -137,6 +141,25 @@ class PlannerNode(Node):
         self._setup_tf()
         # playback_rate is read per motion (validated when set); the rest once, at start-up.
         freeze_parameters(self, {'playback_rate': _valid_rate})
+
+    def _subscribe_results(self, group: Any) -> None:
+        """``mlcc_result`` with each message's publisher GID (:mod:`nodes.origin`)."""
+        try:
+            self.results_sub = OriginSubscription(self, MlccResult, 'mlcc_result', LATCHED,
+                                                  self._on_result, callback_group=group)
+        except (OSError, AttributeError) as exc:
+            self.results_sub = None
+            self.get_logger().error(f'mlcc_result: no publisher identity per message ({exc}): '
+                                    'results are not republished')
+            self.create_subscription(MlccResult, 'mlcc_result', self._on_result, LATCHED,
+                                     callback_group=group)
+
+    def destroy_node(self) -> None:
+        """Also free the results subscription (a waitable, which Node.destroy_node keeps)."""
+        if getattr(self, 'results_sub', None) is not None:
+            self.results_sub.destroy()
+            self.results_sub = None
+        super().destroy_node()
 
     # --- TF ----------------------------------------------------------------------------------
     def _setup_tf(self) -> None:
@@ -215,6 +238,11 @@ class PlannerNode(Node):
                 raise RunCanceled(deadline.message()) from exc
             response.motion = cv.motion_to_msg(res, sc.system.joint_names, self.frame_id)
             response.error_code = response.NONE
+            if request.publish and not (res.feasible or self.publish_infeasible):
+                raise cv.RequestError(
+                    'publish: the motion is not feasible (MotionPlan.feasible false), not '
+                    'published (node parameter publish_infeasible); the motion is in the '
+                    'response')
             if request.publish:
                 self.publish_motion(response.motion, lam, payload.mass_of(lam))
         except Exception as exc:  # noqa: BLE001 - a request never takes the node down
@@ -224,14 +252,14 @@ class PlannerNode(Node):
                 self.get_logger().error(error_message(traceback.format_exc(), 4000))
         return response
 
-    def _on_result(self, msg: MlccResult) -> None:
-        """Republish the motion of an analysis result, if it is one (issue #25, N2).
+    def _on_result(self, msg: MlccResult, origin: Origin | None = None) -> None:
+        """Republish the motion of an analysis result, if it is one (issues #25 N2, #31 R1).
 
-        Any peer can publish on ``mlcc_result``; a message is taken only when the topic's only
-        publisher is the configured analysis node (``analysis_node``), every field is well
-        formed (:func:`conversions.motion_from_msg`) and the motion conserves momentum on this
-        node's model with the result's payload (:func:`plan_check.momentum_drift`).  Anything
-        else is logged (capped) and dropped; no message can stop the node.
+        Any peer can publish on ``mlcc_result``; a message is taken only when it was sent by
+        the configured analysis node (``analysis_node``; the publisher GID of its reception,
+        ``origin``), is no replay, and its motion is well formed and physical at every sample
+        on this node's model (:mod:`nodes.motion_check`).  Anything else is logged (capped)
+        and dropped; no message can stop the node.
         """
         try:
             # Only whole motions go onto the latched trajectories; a prefix that ends at the
@@ -242,46 +270,21 @@ class PlannerNode(Node):
             if not msg.motion.complete:
                 self.get_logger().warning('mlcc_result: motion incomplete, not republished')
                 return
-            self._check_result(msg)
+            self._check_result(msg, origin)
             self.publish_motion(msg.motion, msg.lambda_max, msg.payload_mass, msg.binding)
+            self.result_gate.accepted(origin)
         except Exception as exc:  # noqa: BLE001 - a message never takes the node down
             self.rejected_results += 1
-            self.get_logger().warning(f'mlcc_result: ignored: {error_message(exc)}')
+            self.last_rejection = error_message(exc)
+            self.get_logger().warning(f'mlcc_result: ignored: {self.last_rejection}')
 
-    def _check_result(self, msg: MlccResult) -> None:
+    def _check_result(self, msg: MlccResult, origin: Origin | None = None) -> dict[str, float]:
         """Raise (naming why) unless ``msg`` comes from our analysis node and is physical."""
         topic = self.resolve_topic_name('mlcc_result')
-        expected = (self.get_namespace(), self.analysis_node)
-        publishers: list = []
-        for _ in range(20):                  # the sample can arrive before the graph update
-            publishers = sorted({(i.node_namespace, i.node_name)
-                                 for i in self.get_publishers_info_by_topic(topic)})
-            if publishers:
-                break
-            time.sleep(0.1)
-        if publishers != [expected] or len(self.get_publishers_info_by_topic(topic)) != 1:
-            raise cv.RequestError(f'{topic}: publishers {publishers[:5]}, expected only '
-                                  f'{"/".join(expected).replace("//", "/")} (parameter '
-                                  'analysis_node)')
-        sysm = self.scenario.system
-        for name in ('lambda_max', 'payload_mass'):
-            if not np.isfinite(getattr(msg, name)) or getattr(msg, name) < 0.0:
-                raise cv.RequestError(f'{name}: must be finite and >= 0')
-        arrays = rq.motion_from_msg(msg.motion, sysm.joint_names, self.bounds.max_task_samples)
-        pi = msg.payload_inertia
-        inertia = np.array([[pi.ixx, pi.ixy, pi.ixz], [pi.ixy, pi.iyy, pi.iyz],
-                            [pi.ixz, pi.iyz, pi.izz]])
-        com = np.array([pi.com.x, pi.com.y, pi.com.z])
-        if not (np.all(np.isfinite(inertia)) and np.all(np.isfinite(com))
-                and np.isfinite(pi.m) and pi.m >= 0.0):
-            raise cv.RequestError('payload_inertia: must be finite')
-        payload = pin.Inertia(float(pi.m), com, inertia) if pi.m > 0.0 else None
-        drift = momentum_drift(sysm, arrays['base'], arrays['q'], arrays['qdot'],
-                               arrays['base_twist'], payload, wheels=arrays['wheel_momentum'])
-        if not drift <= MOMENTUM_TOLERANCE:
-            raise cv.RequestError(f'motion: momentum not conserved on this model (relative '
-                                  f'change {drift:.3g} > {MOMENTUM_TOLERANCE:g}): not a '
-                                  'free-floating motion of this robot and payload')
+        self.result_gate.identity(topic, origin)
+        self.result_gate.fresh(origin)
+        return verify_result(msg, self.scenario.system, self.bounds.max_task_samples,
+                             self.publish_infeasible)
 
     def publish_motion(self, motion: MotionPlan, lam: float = float('nan'),
                        mass: float = float('nan'), binding: Any = None) -> None:
