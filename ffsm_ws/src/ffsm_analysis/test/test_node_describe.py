@@ -418,7 +418,7 @@ def test_tf_during_playback_matches_forward_kinematics(ros, sc):
 
     planner = PlannerNode(context=ros['ctx'], namespace='ffsm_tf', parameter_overrides=[
         Parameter('scenario', value=SCENARIO), Parameter('playback_rate', value=40.0),
-        Parameter('tf_hold_period', value=0.0)])
+        Parameter('tf_hold_period', value=0.0), Parameter('publish_infeasible', value=True)])
     executor = MultiThreadedExecutor(num_threads=2, context=ros['ctx'])
     executor.add_node(planner)
     thread = threading.Thread(target=executor.spin, daemon=True)

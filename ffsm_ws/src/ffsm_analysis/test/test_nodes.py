@@ -30,7 +30,10 @@ SCENARIO = 'variant_base_inertia'
 
 @pytest.fixture(scope='module')
 def ros(tmp_path_factory):
-    with ros_graph(SCENARIO, tmp_path_factory.mktemp('output_root')) as graph:
+    # Publishing mechanics of any motion: the operator allows infeasible ones here (the default
+    # refusal is test_node_trust.py).
+    with ros_graph(SCENARIO, tmp_path_factory.mktemp('output_root'),
+                   shared={'publish_infeasible': True}) as graph:
         yield graph
 
 
