@@ -62,7 +62,7 @@ def test_the_genuine_motion_passes_every_sample(genuine):
     elapsed = time.perf_counter() - t0
     # Rounding only (the tracking integrates exactly what is checked): ~1e-14 each.
     assert max(errors.values()) < 1e-10, errors
-    assert elapsed < 10.0            # a generous bound; ~0.15 s measured on a loaded 2-core box
+    assert elapsed < 10.0            # a generous bound; 0.26-0.34 s measured (2 cores at load 7)
 
 
 def test_zero_velocities_that_move_are_rejected(genuine):
