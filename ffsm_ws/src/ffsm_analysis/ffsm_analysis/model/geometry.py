@@ -474,6 +474,13 @@ class CollisionScene:
         k = int(np.argmin(d))
         return float(d[k]), self.pair_names[k]
 
+    def world_placements(self, model: pin.Model, data: pin.Data,
+                         q: np.ndarray) -> list[tuple[SceneObject, pin.SE3]]:
+        """Every object with its pose in the inertial frame at configuration ``q`` (markers)."""
+        pin.forwardKinematics(model, data, q)
+        return [(o, (data.oMi[o.joint] if o.joint > 0 else pin.SE3.Identity()) * o.se3())
+                for o in self.objects]
+
     def describe(self) -> list[str]:
         """One line per object: name, body, role and shape."""
         return [f'{o.name}: {o.role} on {o.body}, {o.shape.describe()}' for o in self.objects]

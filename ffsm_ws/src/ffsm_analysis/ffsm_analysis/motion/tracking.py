@@ -398,6 +398,22 @@ class TrajectoryTracker:
         res.scene = scene
         return res
 
+    def initial_clearance(self, payload: Payload | None = None) -> tuple[float, str]:
+        """The closest collision pair at the initial configuration: (signed distance m, name)."""
+        scene = self.system.collision_scene(payload)
+        data = self.run_data
+        return scene.closest(data.model, data.data, data.scene_data(scene), self.q0)
+
+    def collision_warning(self, payload: Payload | None = None) -> str | None:
+        """A warning when the initial configuration is in collision (None when it is not)."""
+        d, pair = self.initial_clearance(payload)
+        if d >= 0.0:
+            return None
+        on = ('; the clearance constraint makes every payload infeasible' if self.posthoc
+              else '; the clearance constraint is off (limits clearance_min)')
+        return (f'collision geometry: the initial configuration is in collision ({pair} '
+                f'overlap by {-d:.3g} m){on}')
+
     def check_posthoc(self, spec: RunSpec, rec: RunRecord, scene: Any) -> RunRecord:
         """The clearance check (issue #30) on the run's configurations q_0 .. q_{done-1}.
 

@@ -53,6 +53,7 @@ from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_cap
 from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
 from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.capacity.time_optimal import time_optimal_timing
+from ffsm_analysis.model.geometry import GeometryError, Shape
 from ffsm_analysis.model.mounting import SpacecraftSpec
 from ffsm_analysis.motion.ik import solve_initial_configuration
 from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
@@ -143,6 +144,40 @@ def declare_spacecraft(node: Node) -> SpacecraftSpec | None:
                                           vec['mount_rpy'])
 
 
+BODY_PARAMETERS = (
+    ('spacecraft_body_shape', '', "'' (the scenario's geometry.spacecraft), box, cylinder, "
+     'capsule or sphere: the spacecraft body for collision checks (issue #30)'),
+    ('spacecraft_body_size', [0.0], 'm: box x y z edges; cylinder/capsule radius length; sphere '
+     'radius'),
+    ('spacecraft_body_xyz', [0.0, 0.0, 0.0], 'm: the body in the base (spacecraft) frame'),
+    ('spacecraft_body_rpy', [0.0, 0.0, 0.0], 'rad, roll-pitch-yaw of the body (R = Rz Ry Rx)'),
+)
+
+
+def declare_spacecraft_body(node: Node) -> Shape | None:
+    """Declare the spacecraft body parameters (``spacecraft_body_*``, read-only) and read them.
+
+    None when ``spacecraft_body_shape`` is empty; errors (``GeometryError``) name the parameter.
+    """
+    for name, default, text in BODY_PARAMETERS:
+        node.declare_parameter(name, default, ParameterDescriptor(
+            description=text, read_only=True, dynamic_typing=True))
+    v = {name: node.get_parameter(name).value for name, _, _ in BODY_PARAMETERS}
+    kind = str(v['spacecraft_body_shape'])
+    if not kind:
+        return None
+    size = list(v['spacecraft_body_size'])
+    try:
+        return Shape.parse({kind: size if len(size) != 1 else size[0],
+                            'xyz': list(v['spacecraft_body_xyz']),
+                            'rpy': list(v['spacecraft_body_rpy'])}, 'spacecraft_body')
+    except GeometryError as exc:
+        raise GeometryError(str(exc).replace('spacecraft_body.' + kind, 'spacecraft_body_size')
+                            .replace('spacecraft_body.xyz', 'spacecraft_body_xyz')
+                            .replace('spacecraft_body.rpy', 'spacecraft_body_rpy')
+                            .replace('spacecraft_body:', 'spacecraft_body_shape:')) from exc
+
+
 def load_node_scenario(node: Node, source: ScenarioSource) -> Any:
     """Build the scenario of ``source``; a configuration error becomes one line."""
     try:
@@ -188,11 +223,11 @@ class AnalysisNode(Node):
         urdf = self.get_parameter('robot_description').value
         ee = str(self.get_parameter('end_effector_frame').value)
         try:
-            spacecraft = declare_spacecraft(self)
+            spacecraft, body = declare_spacecraft(self), declare_spacecraft_body(self)
         except ValueError as exc:
             raise ConfigurationError(f'{self.get_fully_qualified_name()}: {exc}') from exc
         # What optimization and sweep workers build their own copy of the system from.
-        self.source = ScenarioSource(str(name), str(urdf), ee, spacecraft)
+        self.source = ScenarioSource(str(name), str(urdf), ee, spacecraft, body)
         self.compute_scenario = load_node_scenario(self, self.source)
         self.ik_scenario = load_node_scenario(self, self.source)
         for line in (*self.compute_scenario.notes, *self.compute_scenario.warnings):
@@ -331,7 +366,7 @@ class AnalysisNode(Node):
         msg = cv.mlcc_to_msg(res, task, payload, sc.system.joint_names,
                              include_motion=request.include_motion or publish_motion)
         msg.compute_time = cv.sec_to_duration(time.perf_counter() - t0)
-        self._warn(msg)
+        self._warn(msg, tracker, payload)
         self.result_pub.publish(msg)
         if not request.include_motion:
             msg.motion = type(msg.motion)()
@@ -445,7 +480,7 @@ class AnalysisNode(Node):
         except RunCanceled as exc:
             raise RunCanceled(deadline.message()) from exc
         response.result = self._warn(cv.feasibility_to_msg(
-            res, lam, payload, sc.system.joint_names, request.include_motion))
+            res, lam, payload, sc.system.joint_names, request.include_motion), tracker, payload)
         return response
 
     @error_boundary('solve_initial_configuration', in_response)
@@ -859,9 +894,15 @@ class AnalysisNode(Node):
             goal_handle.succeed()
         return result
 
-    def _warn(self, msg: Any) -> Any:
-        """Copy the model's warnings (``Scenario.warnings``) into a result message."""
+    def _warn(self, msg: Any, tracker: Any = None, payload: Any = None) -> Any:
+        """Copy the model's warnings (``Scenario.warnings``) into a result message.
+
+        With the request's ``tracker``: also whether its initial configuration is in collision.
+        """
         msg.warnings = list(self.compute_scenario.warnings)
+        collision = tracker.collision_warning(payload) if tracker is not None else None
+        if collision:
+            msg.warnings.append(collision)
         return msg
 
     def _report(self, exc: BaseException, service: str) -> int:

@@ -349,5 +349,13 @@ def describe_to_response(s: Any, response: Any) -> Any:
     response.ee_pose_vector = _fl(s.ee_pose_vector)
     response.euler_convention = s.euler_convention
     response.warnings = list(s.warnings)
+    geo = s.geometry
+    if geo is not None:                      # issue #30: the collision scene
+        response.collision_objects, response.collision_pairs = list(geo.objects), list(geo.pairs)
+        response.min_clearance, response.min_clearance_pair = (_f(geo.min_clearance),
+                                                               geo.min_clearance_pair)
+        response.named_configurations = list(geo.named)
+        response.named_min_clearance = [_f(d) for d, _ in geo.named.values()]
+        response.named_min_clearance_pair = [p for _, p in geo.named.values()]
     return response
 

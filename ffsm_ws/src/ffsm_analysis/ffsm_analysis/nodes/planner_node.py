@@ -37,6 +37,7 @@ from typing import Any
 
 from geometry_msgs.msg import Point, PoseStamped, TransformStamped
 import numpy as np
+import pinocchio as pin
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -63,6 +64,7 @@ from ffsm_analysis.nodes.analysis_node import (
     LATCHED,
     declare_bounds,
     declare_spacecraft,
+    declare_spacecraft_body,
     error_kind,
     load_node_scenario,
 )
@@ -105,12 +107,12 @@ class PlannerNode(Node):
         self.result_gate = ResultGate(self, self.analysis_node)
         urdf = self.get_parameter('robot_description').value
         try:
-            spacecraft = declare_spacecraft(self)
+            spacecraft, body = declare_spacecraft(self), declare_spacecraft_body(self)
         except ValueError as exc:
             raise ConfigurationError(f'{self.get_fully_qualified_name()}: {exc}') from exc
         self.scenario = load_node_scenario(self, ScenarioSource(
             str(self.get_parameter('scenario').value), str(urdf),
-            str(self.get_parameter('end_effector_frame').value), spacecraft))
+            str(self.get_parameter('end_effector_frame').value), spacecraft, body))
         self.frame_id = str(self.get_parameter('frame_id').value)
         self.bounds = declare_bounds(self)
         self.ee_frame = str(self.get_parameter('end_effector_frame').value)
@@ -392,7 +394,33 @@ class PlannerNode(Node):
             label = marker('binding', Marker.TEXT_VIEW_FACING, (1.0, 0.3, 0.3, 1.0), 0.4)
             label.pose.position = point(sc.ee[k] + [0.0, 0.0, 0.8])
             label.text = f'binding: {binding.kind_name} {binding.name} t={binding.time:.1f} s'
+        self.geometry_markers(motion, marker, binding)
         return out
+
+    def geometry_markers(self, motion: MotionPlan, marker: Any, binding: Any = None) -> None:
+        """The collision objects at the end of the motion (issue #30); the binding pair red."""
+        pts, base_pts = motion.joint_trajectory.points, motion.base_trajectory.points
+        if not pts or not base_pts:
+            return
+        system = self.scenario.system
+        tf = base_pts[-1].transforms[0]
+        q = np.r_[[tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+                   tf.rotation.y, tf.rotation.z, tf.rotation.w], list(pts[-1].positions)]
+        scene = system.collision_scene(self.scenario.payload)
+        hit = set()
+        if binding is not None and binding.kind == binding.KIND_CLEARANCE:
+            hit = set(str(binding.name).split(' | '))
+        for obj, pose in scene.world_placements(system.model, system.model.createData(), q):
+            for kind, scale, offset in geometry_marker_shapes(obj.shape):
+                rgba = ((1.0, 0.1, 0.1, 0.9) if obj.name in hit else
+                        GEOMETRY_COLOURS.get(obj.role, (0.7, 0.7, 0.7, 0.5)))
+                m = marker('collision_' + obj.role, kind, rgba, 1.0)
+                m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)
+                p = pose * offset
+                m.pose = cv.se3_to_pose(p)
+                m.text = obj.name
+                if kind == Marker.MESH_RESOURCE:
+                    m.mesh_resource = 'file://' + obj.shape.mesh
 
     def record(self, folder: Path, motion: MotionPlan, markers: MarkerArray,
                t0_ns: int) -> Path:
@@ -453,6 +481,32 @@ class PlannerNode(Node):
         self.pose_pub.publish(ps)
         if self.tf_pub is not None:
             self.publish_tf(*self._sample(motion, k), now)
+
+
+GEOMETRY_COLOURS = {'arm': (0.2, 0.6, 1.0, 0.5), 'spacecraft': (0.8, 0.8, 0.8, 0.4),
+                    'payload': (1.0, 0.6, 0.0, 0.5), 'obstacle': (0.6, 0.3, 0.9, 0.4)}
+
+
+def geometry_marker_shapes(shape: Any) -> list[tuple[int, tuple[float, float, float], Any]]:
+    """RViz primitives of a collision shape: (marker type, scale, pose offset in the shape).
+
+    A capsule is a cylinder and two spheres; a mesh its file (MESH_RESOURCE).
+    """
+    eye = pin.SE3.Identity()
+    if shape.kind == 'box':
+        return [(Marker.CUBE, tuple(shape.size), eye)]
+    if shape.kind == 'sphere':
+        d = 2.0 * shape.size[0]
+        return [(Marker.SPHERE, (d, d, d), eye)]
+    if shape.kind in ('cylinder', 'capsule'):
+        r, length = shape.size
+        out = [(Marker.CYLINDER, (2 * r, 2 * r, length), eye)]
+        if shape.kind == 'capsule':
+            out += [(Marker.SPHERE, (2 * r, 2 * r, 2 * r),
+                     pin.SE3(np.eye(3), np.array([0.0, 0.0, s * 0.5 * length])))
+                    for s in (-1.0, 1.0)]
+        return out
+    return [(Marker.MESH_RESOURCE, tuple(shape.scale), eye)]
 
 
 def _valid_rate(value: Any) -> str:

@@ -20,6 +20,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ffsm_analysis.capacity.mlcc import SearchSettings
 from ffsm_analysis.capacity.time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
+from ffsm_analysis.model.geometry import GeometryError, Shape
 from ffsm_analysis.model.payload import Payload, PayloadError, check_coefficient
 from ffsm_analysis.model.poses import displaced, pose_text
 from ffsm_analysis.motion.attitude_control import BaseControl
@@ -540,7 +541,9 @@ def payload_from_msgs(seq: Any, scenario: Scenario,
         out = Payload(mass=mass if mass > 0.0 else dft.mass,
                       principal_inertia=(pi if any(pi) else dft.principal_inertia),
                       com=com if any(com) else placement.actInv(dft.com), rotation=rot,
-                      coefficients=tuple(coeffs)).expressed_in(placement, frame)
+                      coefficients=tuple(coeffs),
+                      shape=payload_shape(spec, dft, payload_size_bound(scenario))
+                      ).expressed_in(placement, frame)
     except ValueError as exc:
         raise RequestError(str(exc)) from exc
     size = payload_size_bound(scenario)
@@ -553,6 +556,39 @@ def payload_from_msgs(seq: Any, scenario: Scenario,
         raise RequestError(f'payload.principal_inertia: {out.principal_inertia.tolist()} kg m^2 '
                            f'exceeds m (2 L)^2 = {i_max:.3g} kg m^2 for L = {size:.3g} m')
     return out
+
+
+PAYLOAD_SHAPES = ('box', 'cylinder', 'capsule', 'sphere')
+
+
+def payload_shape(spec: Any, default: Payload, size_bound: float) -> Shape | None:
+    """``PayloadSpec.shape_*`` -> the payload's collision shape (issue #30).
+
+    Empty ``shape_type``: the scenario payload's shape; ``none``: no payload geometry; else a
+    primitive with ``shape_size`` (positive, each at most ``size_bound`` m) at ``shape_pose``
+    in the payload frame.
+    """
+    kind = str(spec.shape_type)
+    if not kind:
+        return default.shape
+    if kind == 'none':
+        return None
+    if kind not in PAYLOAD_SHAPES:
+        raise RequestError(f"payload.shape_type: one of {['', 'none', *PAYLOAD_SHAPES]}, got "
+                           f'{kind[:MAX_NAME_LENGTH]!r}')
+    size = _finite_list(spec.shape_size, 'payload.shape_size')
+    if any(v > size_bound for v in size):
+        raise RequestError(f'payload.shape_size: {size} exceeds the bound {size_bound:.3g} m')
+    p, q = spec.shape_pose.position, spec.shape_pose.orientation
+    rot = (np.eye(3) if (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0)
+           else quaternion_to_matrix(q, 'payload.shape_pose.orientation'))
+    xyz = _finite_list([p.x, p.y, p.z], 'payload.shape_pose.position')
+    try:
+        return Shape.parse({kind: size if len(size) != 1 else size[0], 'xyz': xyz,
+                            'rpy': pin.rpy.matrixToRpy(rot).tolist()}, 'payload.shape')
+    except GeometryError as exc:
+        raise RequestError(str(exc).replace('payload.shape.' + kind, 'payload.shape_size')
+                           ) from exc
 
 
 def arm_reach(scenario: Scenario) -> float:

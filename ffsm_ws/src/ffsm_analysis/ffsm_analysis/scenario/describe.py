@@ -58,6 +58,37 @@ class RobotSummary:
     ee_pose_vector: np.ndarray      # [x, y, z, phi_1, phi_2, phi_3] (m, rad), EULER_CONVENTION
     euler_convention: str = EULER_CONVENTION
     warnings: list[str] = field(default_factory=list)
+    geometry: GeometrySummary | None = None
+
+
+@dataclass
+class GeometrySummary:
+    """The collision scene (issue #30): objects, active pairs and the closest pairs.
+
+    ``min_clearance``/``min_clearance_pair``: at the configuration described; ``named``: the
+    closest pair at each named configuration (signed distance, m; < 0: overlap).
+    """
+
+    objects: list[str]
+    pairs: list[str]                  # 'a | b (group)'
+    min_clearance: float
+    min_clearance_pair: str
+    named: dict[str, tuple[float, str]] = field(default_factory=dict)
+
+
+def geometry_summary(scenario: Scenario, q_full: np.ndarray) -> GeometrySummary:
+    """The scene's objects and pairs, the closest pair at ``q_full`` and at each named one."""
+    sysm = scenario.system
+    scene = sysm.collision_scene(scenario.payload)
+    data, sd = sysm.model.createData(), scene.create_data()
+    d, pair = scene.closest(sysm.model, data, sd, q_full)
+    named = {}
+    for name in sorted(scenario.named_configurations):
+        qn = sysm.configuration(scenario.configuration(name), scenario.base_pose_ini)
+        named[name] = scene.closest(sysm.model, data, sd, qn)
+    return GeometrySummary(scene.describe(),
+                           [f'{n} ({g})' for n, g in zip(scene.pair_names, scene.pair_groups,
+                                                         strict=True)], d, pair, named)
 
 
 def model_kind(scenario: Scenario) -> str:
@@ -143,6 +174,7 @@ def describe_robot(scenario: Scenario, q: np.ndarray | None = None,
         last_link_frame=sysm.last_link_frame, end_effector_frame=sysm.ee_frame_name,
         q=q_used, configuration=name, base_pose=base, ee_pose=ee,
         ee_pose_vector=vector_from_pose(ee))
+    summary.geometry = geometry_summary(scenario, sysm.configuration(q_used, base))
     summary.warnings = warnings(scenario, summary)
     return summary
 
@@ -161,4 +193,8 @@ def warnings(scenario: Scenario, summary: RobotSummary) -> list[str]:
         if bad:
             out.append(f'limits.{name}: joints {bad} have no limit in the model or the '
                        'scenario: an analysis needs them in the request (ConstraintLimits)')
+    geo = summary.geometry
+    if geo is not None and geo.min_clearance < 0.0:
+        out.append(f'collision geometry: the configuration described is in collision '
+                   f'({geo.min_clearance_pair} overlap by {-geo.min_clearance:.3g} m)')
     return out

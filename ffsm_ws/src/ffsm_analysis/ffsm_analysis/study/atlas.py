@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from ffsm_analysis.model.poses import displaced, pose_from_vector
+from ffsm_analysis.motion.constraints import ConstraintKind
 from ffsm_analysis.scenario.parallel import (
     EvaluationCanceled,
     Executor,
@@ -333,7 +334,9 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
 
     The goal is the start pose displaced by the cell's offset and rotation (Eq. 5's x_e_des).
     A task that cannot even be set up (e.g. a goal the trajectory generator refuses) is a row
-    with ``status`` 'error' and its message; an infeasible one is 'incompetent'.
+    with ``status`` 'error' and its message; an infeasible one is 'incompetent', or 'collision'
+    when the clearance constraint (issue #30) makes even lambda = 0 infeasible (the message
+    names the pair).
     """
     from ffsm_analysis.capacity.breakdown import evaluate_capacity
     from ffsm_analysis.capacity.mlcc import evaluate_mlcc
@@ -368,6 +371,12 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
                lambda_max=float(m.lambda_max), binding=m.binding.kind_name,
                binding_index=int(m.binding.index), binding_time=float(m.binding.time),
                evaluations=int(m.evaluations))
+    b = m.binding
+    if int(b.kind) == int(ConstraintKind.CLEARANCE):      # issue #30: the start or path collides
+        row.update(message=f'clearance {b.label}: {b.value:.4g} m at t = {b.time:.1f} s '
+                           f'(limit {b.limit:.4g} m)')
+        if not m.competent:
+            row['status'] = 'collision'
     for f in m.family_limits or []:
         row[FAMILY_PREFIX + f.name] = float(f.lambda_limit)
     return row
