@@ -90,3 +90,14 @@ pso:
   inertia_weight: [0.9, 0.4]
   velocity_clamp: 0.2
   seed: 1
+# Collision geometry (issue #30): the URDF's <collision> elements reference meshes of the
+# authors' machine (file:///home/spaceros-user/...) that are not shipped, so every link gets its
+# capsule along the chain instead (stated in the log). The station body is an ESTIMATE like its
+# inertia: the pressurized modules as a 4.2 m x 73 m cylinder along x and the integrated truss as
+# a 109 m x 5 m x 3 m box along y, both through the CoM; the mount at z = 4 m sits above both.
+# Off unless a request (or a scenario) sets limits clearance_min.
+geometry:
+  missing_mesh: capsule
+  spacecraft:
+    - {cylinder: [2.1, 73.0], rpy_deg: [0.0, 90.0, 0.0]}
+    - {box: [5.0, 109.0, 3.0]}

@@ -27,7 +27,7 @@ from ffsm_analysis.model.geometry import (
 )
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits, LimitsError
-from ffsm_analysis.motion.tracking import TrajectoryTracker
+from ffsm_analysis.motion.tracking import TrackingTask, TrajectoryTracker
 from ffsm_analysis.scenario.config import load_scenario
 
 CUBE = {'box': [4.0, 4.0, 4.0]}
@@ -35,8 +35,8 @@ CUBE = {'box': [4.0, 4.0, 4.0]}
 
 def _scenario(body=None):
     sc = load_scenario('variant_base_inertia')
-    sc.system.geometry = build_scene(sc.system, GeometrySpec(
-        spacecraft=Shape.parse(body, 'geometry.spacecraft') if body else None))
+    sc.system.geometry = build_scene(sc.system, GeometrySpec.parse(
+        {'spacecraft': body} if body else None))
     return sc
 
 
@@ -291,7 +291,7 @@ def test_urdf_collision_elements_meshes_and_capsules(tmp_path):
         build_scene(system, GeometrySpec(), text)
     lenient = build_scene(system, GeometrySpec(missing_mesh='capsule'), text)
     assert {o.name: o for o in lenient.objects}['l2'].shape.kind == 'capsule'
-    assert any('l2.stl' in w for w in lenient.warnings)
+    assert any('l2.stl' in w and '1 meshes not found' in w for w in lenient.warnings)
     srdf = tmp_path / 'r.srdf'
     srdf.write_text('<robot name="r"><disable_collisions link1="l1" link2="l3" reason="x"/>'
                     '</robot>')
@@ -360,3 +360,35 @@ def test_the_breakdown_names_clearance_and_its_pair(cube):
     margins = res.motion.family_margins()
     assert margins['clearance'] == pytest.approx(res.motion.min_clearance[0])
     assert 0.0 <= margins['clearance'] < 0.05
+
+
+def test_the_shipped_clearance_variant_binds_on_the_boom():
+    sc = load_scenario('variant_clearance')
+    assert [o.name for o in sc.system.geometry.objects if o.role == 'spacecraft'] == ['spacecraft']
+    assert sc.limits.clearance_min.tolist() == [0.05]
+    res = evaluate_mlcc(TrajectoryTracker(sc.system, sc.task(sc.configuration('B')), sc.limits),
+                        sc.payload, sc.search)
+    assert res.binding.kind == ConstraintKind.CLEARANCE and res.binding.label == \
+        'link3 | spacecraft'
+    assert 0.0 < res.lambda_max < 0.15
+
+
+def test_an_unresolvable_mesh_leaves_the_analysis_but_refuses_clearance(tmp_path):
+    urdf = tmp_path / 'r.urdf'
+    urdf.write_text(URDF.replace('MESH', 'package://missing/l2.stl'))
+    cfg = tmp_path / 's.yaml'
+    cfg.write_text('scenario: s\nmodel: {file: r.urdf, end_effector_frame: tool}\n'
+                   'task: {total_time: 10.0, accel_time: 2.0, decel_time: 2.0}\n'
+                   'named_configurations: {A: [0.1, 0.5, 0.5]}\n'
+                   'limits: {tau_min: -50, tau_max: 50}\n')
+    sc = load_scenario(cfg)
+    assert 'not found' in sc.system.geometry_error
+    assert any('collision geometry unavailable' in n for n in sc.notes)
+    q = sc.configuration('A')
+    start = sc.system.ee_pose(sc.system.configuration(q))
+    goal = pin.SE3(start.rotation, start.translation + np.array([0.05, 0.0, 0.0]))
+    task = TrackingTask(q_ini=q, ee_pose_des=goal, total_time=10.0, accel_time=2.0,
+                        decel_time=2.0)
+    TrajectoryTracker(sc.system, task, sc.limits).simulate(sc.payload, 0.0)    # no geometry
+    with pytest.raises(GeometryError, match='package://missing/l2.stl'):
+        TrajectoryTracker(sc.system, task, _limits(sc, 0.0))

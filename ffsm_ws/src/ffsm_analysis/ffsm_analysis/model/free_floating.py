@@ -18,7 +18,7 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
 from ffsm_analysis.model.description import EE_FRAME
-from ffsm_analysis.model.geometry import CollisionScene, build_scene
+from ffsm_analysis.model.geometry import CollisionScene, GeometryError, build_scene
 from ffsm_analysis.model.payload import Payload, PayloadError, composite_body
 
 MAX_FRAME_CHOICES = 8     # frame names listed in an error message
@@ -75,6 +75,9 @@ class FreeFloatingManipulator:
         self._composites: dict[bytes, pin.Inertia] = {}
         self.ee_frame_name = self._named_like(self.ee_id)
         self._geometry: CollisionScene | None = None
+        # Why the scenario's collision scene could not be built (a mesh not found, ...): the
+        # analysis without clearance is unaffected; using the geometry raises this error.
+        self.geometry_error = ''
 
     # --- collision geometry (issue #30) ----------------------------------------------------
     @property
@@ -84,13 +87,15 @@ class FreeFloatingManipulator:
         Set by the scenario (URDF collision elements, spacecraft body, obstacles); without one,
         capsules along the chain (built on first use).
         """
+        if self.geometry_error:
+            raise GeometryError(self.geometry_error)
         if self._geometry is None:
             self._geometry = build_scene(self)
         return self._geometry
 
     @geometry.setter
     def geometry(self, scene: CollisionScene) -> None:
-        self._geometry = scene
+        self._geometry, self.geometry_error = scene, ''
 
     def collision_scene(self, payload: Payload | None = None) -> CollisionScene:
         """The collision scene with ``payload``'s shape (if it has one) on the last link."""

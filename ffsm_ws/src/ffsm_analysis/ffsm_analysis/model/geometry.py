@@ -229,7 +229,8 @@ def default_link_radius(mass: float, length: float) -> float:
 class GeometrySpec:
     """What the collision scene is built from, beyond the model itself (scenario ``geometry:``).
 
-    ``spacecraft``: the spacecraft body in the base frame; ``obstacles``: named static shapes in
+    ``spacecraft``: the spacecraft body in the base frame (one shape, or a list: a bus and its
+    arrays, ...); ``obstacles``: named static shapes in
     the inertial frame; ``link_radius``: capsule radius of links without collision geometry
     (None: :func:`default_link_radius`); ``package_dirs``: mesh search folders; ``srdf``: a file
     whose ``<disable_collisions link1= link2=>`` pairs are not checked; ``disabled_pairs``: more
@@ -237,7 +238,7 @@ class GeometrySpec:
     capsule, with a warning); ``urdf_collision``: use the URDF's ``<collision>`` elements.
     """
 
-    spacecraft: Shape | None = None
+    spacecraft: tuple[Shape, ...] = ()
     obstacles: tuple[tuple[str, Shape], ...] = ()
     link_radius: float | None = None
     package_dirs: tuple[str, ...] = ()
@@ -291,13 +292,18 @@ class GeometrySpec:
         srdf = str(section.get('srdf', '') or '')
         if srdf and base_dir is not None and not Path(srdf).is_absolute():
             srdf = str(base_dir / srdf)
-        return cls(Shape.parse(body, f'{field_name}.spacecraft', base_dir, dirs)
-                   if body is not None else None, tuple(obs), radius, dirs, srdf,
-                   tuple(pairs), missing, bool(section.get('urdf_collision', True)))
+        bodies = body if isinstance(body, list) else [] if body is None else [body]
+        if len(bodies) > MAX_OBSTACLES:
+            raise GeometryError(f'{field_name}.spacecraft: at most {MAX_OBSTACLES} shapes')
+        parts = tuple(Shape.parse(b, f'{field_name}.spacecraft' + (f'[{i}]' if len(bodies) > 1
+                                                                     else ''), base_dir, dirs)
+                      for i, b in enumerate(bodies))
+        return cls(parts, tuple(obs), radius, dirs, srdf, tuple(pairs), missing,
+                   bool(section.get('urdf_collision', True)))
 
     def with_spacecraft(self, body: Shape | None) -> GeometrySpec:
         """A copy with another spacecraft body (node parameters, ``ffsm_mount``)."""
-        return replace(self, spacecraft=body)
+        return replace(self, spacecraft=(body,) if body is not None else ())
 
 
 @dataclass(frozen=True)
@@ -576,6 +582,7 @@ class _Build:
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     capsule_links: list[str] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)      # meshes replaced by capsules
 
     @property
     def model(self) -> pin.Model:
@@ -617,10 +624,9 @@ def _urdf_shape(geom: ET.Element, field_name: str, b: _Build) -> Shape | None:
             path = resolve_mesh(at.get('filename', ''), b.base_dir, b.spec.package_dirs,
                                 f'{field_name}.mesh')
             return Shape('mesh', (), mesh=str(path), scale=scale)
-    except GeometryError as exc:
+    except GeometryError:
         if tag == 'mesh' and b.spec.missing_mesh == 'capsule':
-            b.warnings.append(f'{exc}: the link gets its capsule instead '
-                              '(geometry.missing_mesh: capsule)')
+            b.missing.append(at.get('filename', ''))
             return None
         raise
     raise GeometryError(f'{field_name}: unsupported geometry <{tag}>')
@@ -749,15 +755,19 @@ def build_scene(system: Any, spec: GeometrySpec | None = None, urdf_text: str = 
     b = _Build(system, spec, base_dir)
     done = _urdf_collisions(b, urdf_text) if urdf_text and spec.urdf_collision else set()
     _chain_capsules(b, done)
+    if b.missing:
+        b.warnings.append(f'collision geometry: {len(b.missing)} meshes not found (e.g. '
+                          f'{b.missing[0]!r}; searched {list(spec.package_dirs)}): their links '
+                          'use capsules instead (geometry.missing_mesh: capsule)')
     if b.capsule_links:
         how = (f'radius {spec.link_radius:g} m' if spec.link_radius
                else 'radius from mass and length, geometry.link_radius to set it')
         b.warnings.append(f'collision geometry: no <collision> for links {b.capsule_links}; '
                           f'capsules along the chain are used ({how})')
-    if spec.spacecraft is not None:
-        b.add('spacecraft', 'spacecraft', 1, spec.spacecraft.placement(), spec.spacecraft,
-              'spacecraft')
-    elif not any(o.joint == 1 for o in b.objects):
+    for i, part in enumerate(spec.spacecraft):
+        b.add('spacecraft' if len(spec.spacecraft) == 1 else f'spacecraft_{i}', 'spacecraft', 1,
+              part.placement(), part, 'spacecraft')
+    if not spec.spacecraft and not any(o.joint == 1 for o in b.objects):
         b.notes.append('collision geometry: no spacecraft body (geometry.spacecraft): the arm is '
                        'not checked against the spacecraft')
     for name, shape in spec.obstacles:
@@ -767,7 +777,7 @@ def build_scene(system: Any, spec: GeometrySpec | None = None, urdf_text: str = 
         disabled |= _srdf_pairs(spec.srdf)
     adjacency = _adjacency(b)
     base_body = b.body_of(1)
-    if spec.spacecraft is not None:       # the spacecraft body is the base's: same neighbours
+    if spec.spacecraft:                   # the spacecraft body is the base's: same neighbours
         adjacency = dict(adjacency)
         adjacency['spacecraft'] = adjacency.get(base_body, frozenset())
         for k in adjacency['spacecraft']:

@@ -311,6 +311,8 @@ class TrajectoryTracker:
         # clearance, from the collision scene).
         self.run_families = tuple(f for f in self.families if not f.posthoc)
         self.posthoc = tuple(f for f in self.families if f.posthoc)
+        if self.posthoc:
+            _ = system.geometry            # a scene that could not be built: refused here
         ctrl = task.base_control
         ctrl = BaseControl(str(ctrl)) if isinstance(ctrl, str) else ctrl
         self.base_control = ctrl.validated()
@@ -405,7 +407,12 @@ class TrajectoryTracker:
         return scene.closest(data.model, data.data, data.scene_data(scene), self.q0)
 
     def collision_warning(self, payload: Payload | None = None) -> str | None:
-        """A warning when the initial configuration is in collision (None when it is not)."""
+        """A warning when the initial configuration is in collision (None when it is not).
+
+        None too when the system has no usable collision scene (its warning says why).
+        """
+        if self.system.geometry_error:
+            return None
         d, pair = self.initial_clearance(payload)
         if d >= 0.0:
             return None

@@ -26,7 +26,7 @@ from ffsm_analysis.model.description import (
     load_urdf,
 )
 from ffsm_analysis.model.free_floating import FreeFloatingManipulator
-from ffsm_analysis.model.geometry import GeometrySpec, Shape, build_scene
+from ffsm_analysis.model.geometry import GeometryError, GeometrySpec, Shape, build_scene
 from ffsm_analysis.model.mounting import (
     SpacecraftSpec,
     light_base_warning,
@@ -620,12 +620,18 @@ def attach_geometry(sc: Scenario, section: Any, base_dir: Path,
     _ = sc.ee_trajectory, sc.ee_displacement
     spec = GeometrySpec.parse(section, base_dir)
     if spacecraft_body is not None:
-        if spec.spacecraft is not None:
+        if spec.spacecraft:
             sc.notes.append("the spacecraft_body_* parameters replace the scenario's "
                             'geometry.spacecraft')
         spec = spec.with_spacecraft(spacecraft_body)
-    scene = build_scene(sc.system, spec, sc.urdf_text, base_dir)
+    try:
+        scene = build_scene(sc.system, spec, sc.urdf_text, base_dir)
+    except GeometryError as exc:
+        # Only the clearance constraint and the geometry outputs need the scene: they refuse
+        # with this message; everything else works as without geometry.
+        sc.system.geometry_error = str(exc)
+        sc.notes.append(f'collision geometry unavailable (the clearance constraint is '
+                        f'refused): {exc}')
+        return
     sc.system.geometry = scene
-    sc.notes.extend(scene.notes)
-    sc.notes.extend(w for w in scene.warnings if w.startswith('collision geometry: no '))
-    sc.warnings.extend(w for w in scene.warnings if not w.startswith('collision geometry: no '))
+    sc.notes.extend(scene.notes + scene.warnings)     # logged; answers without clearance hold

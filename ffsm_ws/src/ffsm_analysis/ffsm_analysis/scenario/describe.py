@@ -174,7 +174,8 @@ def describe_robot(scenario: Scenario, q: np.ndarray | None = None,
         last_link_frame=sysm.last_link_frame, end_effector_frame=sysm.ee_frame_name,
         q=q_used, configuration=name, base_pose=base, ee_pose=ee,
         ee_pose_vector=vector_from_pose(ee))
-    summary.geometry = geometry_summary(scenario, sysm.configuration(q_used, base))
+    if not sysm.geometry_error:
+        summary.geometry = geometry_summary(scenario, sysm.configuration(q_used, base))
     summary.warnings = warnings(scenario, summary)
     return summary
 
