@@ -21,7 +21,6 @@ from ffsm_analysis.motion.constraints import (
     ConstraintLimits,
     LimitField,
     LimitsError,
-    index_name,
     registered_families,
 )
 from ffsm_msgs.msg import (
@@ -83,7 +82,8 @@ def _generic(entries: Any, n: int) -> dict[str, Any]:
                               f'one of {sorted(known)}')
         if name in out:
             raise LimitsError(f'{where}.name: {name!r} given twice')
-        size = {'joints': n, 'xyz': 3, 'scalar': 1}.get(f.shape, 3 if len(e.values) else 0)
+        size = {'joints': n, 'xyz': 3, 'scalar': 1,
+                'optional': min(len(e.values), 1)}.get(f.shape, 3 if len(e.values) else 0)
         arr = _finite(e.values, f'{where}.values', size)
         out[name] = float(arr[0]) if f.shape == 'scalar' else arr
     return out
@@ -133,7 +133,7 @@ def binding_to_msg(binding: Any, joint_names: list[str]) -> BindingConstraint:
     """A Binding (or Violation, or 5-tuple) -> BindingConstraint (KIND_NONE: index -1, zeros)."""
     b = Binding.of(binding)
     return BindingConstraint(kind=int(b.kind), kind_name=b.kind_name, index=b.index,
-                             name=index_name(b.kind, b.index, joint_names), time=_f(b.time),
+                             name=b.name(joint_names), time=_f(b.time),
                              value=_f(b.value), limit=_f(b.limit))
 
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 import threading
-import time
 import traceback
 from typing import Any
 
@@ -51,7 +50,6 @@ from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.model.link_tree import LinkTree
 from ffsm_analysis.model.scene import motion_scene, robot_description_text
 from ffsm_analysis.motion import kernel
-from ffsm_analysis.motion.plan_check import MOMENTUM_TOLERANCE, momentum_drift
 from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
 from ffsm_analysis.nodes import (
     ConfigurationError,
@@ -66,9 +64,12 @@ from ffsm_analysis.nodes.analysis_node import (
     LATCHED,
     declare_bounds,
     declare_spacecraft,
+    declare_spacecraft_body,
     error_kind,
     load_node_scenario,
 )
+from ffsm_analysis.nodes.motion_check import ResultGate, verify_result
+from ffsm_analysis.nodes.origin import Origin, OriginSubscription
 from ffsm_analysis.scenario.config import ScenarioSource
 from ffsm_analysis.study.outputs import default_output_root, output_target
 from ffsm_msgs.msg import MlccResult, MotionPlan
@@ -97,15 +98,21 @@ class PlannerNode(Node):
         # The node whose mlcc_result the planner republishes (same namespace), see _on_result.
         self.declare_parameter('analysis_node', 'analysis')
         self.analysis_node = str(self.get_parameter('analysis_node').value)
+        # Infeasible motions (plan_motion {publish: true}, results) are not published unless
+        # the operator allows it (issue #31, R1; read-only like every start-up parameter).
+        self.declare_parameter('publish_infeasible', False)
+        self.publish_infeasible = bool(self.get_parameter('publish_infeasible').value)
         self.rejected_results = 0
+        self.last_rejection = ''
+        self.result_gate = ResultGate(self, self.analysis_node)
         urdf = self.get_parameter('robot_description').value
         try:
-            spacecraft = declare_spacecraft(self)
+            spacecraft, body = declare_spacecraft(self), declare_spacecraft_body(self)
         except ValueError as exc:
             raise ConfigurationError(f'{self.get_fully_qualified_name()}: {exc}') from exc
         self.scenario = load_node_scenario(self, ScenarioSource(
             str(self.get_parameter('scenario').value), str(urdf),
-            str(self.get_parameter('end_effector_frame').value), spacecraft))
+            str(self.get_parameter('end_effector_frame').value), spacecraft, body))
         self.frame_id = str(self.get_parameter('frame_id').value)
         self.bounds = declare_bounds(self)
         self.ee_frame = str(self.get_parameter('end_effector_frame').value)
@@ -126,8 +133,7 @@ class PlannerNode(Node):
         self.state_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.pose_pub = self.create_publisher(PoseStamped, 'base_pose', 10)
         self.create_service(PlanMotion, 'plan_motion', self._plan, callback_group=group)
-        self.create_subscription(MlccResult, 'mlcc_result', self._on_result, LATCHED,
-                                 callback_group=group)
+        self._subscribe_results(group)
         self._lock = threading.Lock()
         self._playback: MotionPlan | None = None
         self._cursor = 0
@@ -137,6 +143,25 @@ class PlannerNode(Node):
         self._setup_tf()
         # playback_rate is read per motion (validated when set); the rest once, at start-up.
         freeze_parameters(self, {'playback_rate': _valid_rate})
+
+    def _subscribe_results(self, group: Any) -> None:
+        """``mlcc_result`` with each message's publisher GID (:mod:`nodes.origin`)."""
+        try:
+            self.results_sub = OriginSubscription(self, MlccResult, 'mlcc_result', LATCHED,
+                                                  self._on_result, callback_group=group)
+        except (OSError, AttributeError) as exc:
+            self.results_sub = None
+            self.get_logger().error(f'mlcc_result: no publisher identity per message ({exc}): '
+                                    'results are not republished')
+            self.create_subscription(MlccResult, 'mlcc_result', self._on_result, LATCHED,
+                                     callback_group=group)
+
+    def destroy_node(self) -> None:
+        """Also free the results subscription (a waitable, which Node.destroy_node keeps)."""
+        if getattr(self, 'results_sub', None) is not None:
+            self.results_sub.destroy()
+            self.results_sub = None
+        super().destroy_node()
 
     # --- TF ----------------------------------------------------------------------------------
     def _setup_tf(self) -> None:
@@ -215,6 +240,11 @@ class PlannerNode(Node):
                 raise RunCanceled(deadline.message()) from exc
             response.motion = cv.motion_to_msg(res, sc.system.joint_names, self.frame_id)
             response.error_code = response.NONE
+            if request.publish and not (res.feasible or self.publish_infeasible):
+                raise cv.RequestError(
+                    'publish: the motion is not feasible (MotionPlan.feasible false), not '
+                    'published (node parameter publish_infeasible); the motion is in the '
+                    'response')
             if request.publish:
                 self.publish_motion(response.motion, lam, payload.mass_of(lam))
         except Exception as exc:  # noqa: BLE001 - a request never takes the node down
@@ -224,14 +254,14 @@ class PlannerNode(Node):
                 self.get_logger().error(error_message(traceback.format_exc(), 4000))
         return response
 
-    def _on_result(self, msg: MlccResult) -> None:
-        """Republish the motion of an analysis result, if it is one (issue #25, N2).
+    def _on_result(self, msg: MlccResult, origin: Origin | None = None) -> None:
+        """Republish the motion of an analysis result, if it is one (issues #25 N2, #31 R1).
 
-        Any peer can publish on ``mlcc_result``; a message is taken only when the topic's only
-        publisher is the configured analysis node (``analysis_node``), every field is well
-        formed (:func:`conversions.motion_from_msg`) and the motion conserves momentum on this
-        node's model with the result's payload (:func:`plan_check.momentum_drift`).  Anything
-        else is logged (capped) and dropped; no message can stop the node.
+        Any peer can publish on ``mlcc_result``; a message is taken only when it was sent by
+        the configured analysis node (``analysis_node``; the publisher GID of its reception,
+        ``origin``), is no replay, and its motion is well formed and physical at every sample
+        on this node's model (:mod:`nodes.motion_check`).  Anything else is logged (capped)
+        and dropped; no message can stop the node.
         """
         try:
             # Only whole motions go onto the latched trajectories; a prefix that ends at the
@@ -242,46 +272,21 @@ class PlannerNode(Node):
             if not msg.motion.complete:
                 self.get_logger().warning('mlcc_result: motion incomplete, not republished')
                 return
-            self._check_result(msg)
+            self._check_result(msg, origin)
             self.publish_motion(msg.motion, msg.lambda_max, msg.payload_mass, msg.binding)
+            self.result_gate.accepted(origin)
         except Exception as exc:  # noqa: BLE001 - a message never takes the node down
             self.rejected_results += 1
-            self.get_logger().warning(f'mlcc_result: ignored: {error_message(exc)}')
+            self.last_rejection = error_message(exc)
+            self.get_logger().warning(f'mlcc_result: ignored: {self.last_rejection}')
 
-    def _check_result(self, msg: MlccResult) -> None:
+    def _check_result(self, msg: MlccResult, origin: Origin | None = None) -> dict[str, float]:
         """Raise (naming why) unless ``msg`` comes from our analysis node and is physical."""
         topic = self.resolve_topic_name('mlcc_result')
-        expected = (self.get_namespace(), self.analysis_node)
-        publishers: list = []
-        for _ in range(20):                  # the sample can arrive before the graph update
-            publishers = sorted({(i.node_namespace, i.node_name)
-                                 for i in self.get_publishers_info_by_topic(topic)})
-            if publishers:
-                break
-            time.sleep(0.1)
-        if publishers != [expected] or len(self.get_publishers_info_by_topic(topic)) != 1:
-            raise cv.RequestError(f'{topic}: publishers {publishers[:5]}, expected only '
-                                  f'{"/".join(expected).replace("//", "/")} (parameter '
-                                  'analysis_node)')
-        sysm = self.scenario.system
-        for name in ('lambda_max', 'payload_mass'):
-            if not np.isfinite(getattr(msg, name)) or getattr(msg, name) < 0.0:
-                raise cv.RequestError(f'{name}: must be finite and >= 0')
-        arrays = rq.motion_from_msg(msg.motion, sysm.joint_names, self.bounds.max_task_samples)
-        pi = msg.payload_inertia
-        inertia = np.array([[pi.ixx, pi.ixy, pi.ixz], [pi.ixy, pi.iyy, pi.iyz],
-                            [pi.ixz, pi.iyz, pi.izz]])
-        com = np.array([pi.com.x, pi.com.y, pi.com.z])
-        if not (np.all(np.isfinite(inertia)) and np.all(np.isfinite(com))
-                and np.isfinite(pi.m) and pi.m >= 0.0):
-            raise cv.RequestError('payload_inertia: must be finite')
-        payload = pin.Inertia(float(pi.m), com, inertia) if pi.m > 0.0 else None
-        drift = momentum_drift(sysm, arrays['base'], arrays['q'], arrays['qdot'],
-                               arrays['base_twist'], payload, wheels=arrays['wheel_momentum'])
-        if not drift <= MOMENTUM_TOLERANCE:
-            raise cv.RequestError(f'motion: momentum not conserved on this model (relative '
-                                  f'change {drift:.3g} > {MOMENTUM_TOLERANCE:g}): not a '
-                                  'free-floating motion of this robot and payload')
+        self.result_gate.identity(topic, origin)
+        self.result_gate.fresh(origin)
+        return verify_result(msg, self.scenario.system, self.bounds.max_task_samples,
+                             self.publish_infeasible)
 
     def publish_motion(self, motion: MotionPlan, lam: float = float('nan'),
                        mass: float = float('nan'), binding: Any = None) -> None:
@@ -389,7 +394,33 @@ class PlannerNode(Node):
             label = marker('binding', Marker.TEXT_VIEW_FACING, (1.0, 0.3, 0.3, 1.0), 0.4)
             label.pose.position = point(sc.ee[k] + [0.0, 0.0, 0.8])
             label.text = f'binding: {binding.kind_name} {binding.name} t={binding.time:.1f} s'
+        self.geometry_markers(motion, marker, binding)
         return out
+
+    def geometry_markers(self, motion: MotionPlan, marker: Any, binding: Any = None) -> None:
+        """The collision objects at the end of the motion (issue #30); the binding pair red."""
+        pts, base_pts = motion.joint_trajectory.points, motion.base_trajectory.points
+        if not pts or not base_pts:
+            return
+        system = self.scenario.system
+        tf = base_pts[-1].transforms[0]
+        q = np.r_[[tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+                   tf.rotation.y, tf.rotation.z, tf.rotation.w], list(pts[-1].positions)]
+        scene = system.collision_scene(self.scenario.payload)
+        hit = set()
+        if binding is not None and binding.kind == binding.KIND_CLEARANCE:
+            hit = set(str(binding.name).split(' | '))
+        for obj, pose in scene.world_placements(system.model, system.model.createData(), q):
+            for kind, scale, offset in geometry_marker_shapes(obj.shape):
+                rgba = ((1.0, 0.1, 0.1, 0.9) if obj.name in hit else
+                        GEOMETRY_COLOURS.get(obj.role, (0.7, 0.7, 0.7, 0.5)))
+                m = marker('collision_' + obj.role, kind, rgba, 1.0)
+                m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)
+                p = pose * offset
+                m.pose = cv.se3_to_pose(p)
+                m.text = obj.name
+                if kind == Marker.MESH_RESOURCE:
+                    m.mesh_resource = 'file://' + obj.shape.mesh
 
     def record(self, folder: Path, motion: MotionPlan, markers: MarkerArray,
                t0_ns: int) -> Path:
@@ -450,6 +481,32 @@ class PlannerNode(Node):
         self.pose_pub.publish(ps)
         if self.tf_pub is not None:
             self.publish_tf(*self._sample(motion, k), now)
+
+
+GEOMETRY_COLOURS = {'arm': (0.2, 0.6, 1.0, 0.5), 'spacecraft': (0.8, 0.8, 0.8, 0.4),
+                    'payload': (1.0, 0.6, 0.0, 0.5), 'obstacle': (0.6, 0.3, 0.9, 0.4)}
+
+
+def geometry_marker_shapes(shape: Any) -> list[tuple[int, tuple[float, float, float], Any]]:
+    """RViz primitives of a collision shape: (marker type, scale, pose offset in the shape).
+
+    A capsule is a cylinder and two spheres; a mesh its file (MESH_RESOURCE).
+    """
+    eye = pin.SE3.Identity()
+    if shape.kind == 'box':
+        return [(Marker.CUBE, tuple(shape.size), eye)]
+    if shape.kind == 'sphere':
+        d = 2.0 * shape.size[0]
+        return [(Marker.SPHERE, (d, d, d), eye)]
+    if shape.kind in ('cylinder', 'capsule'):
+        r, length = shape.size
+        out = [(Marker.CYLINDER, (2 * r, 2 * r, length), eye)]
+        if shape.kind == 'capsule':
+            out += [(Marker.SPHERE, (2 * r, 2 * r, 2 * r),
+                     pin.SE3(np.eye(3), np.array([0.0, 0.0, s * 0.5 * length])))
+                    for s in (-1.0, 1.0)]
+        return out
+    return [(Marker.MESH_RESOURCE, tuple(shape.scale), eye)]
 
 
 def _valid_rate(value: Any) -> str:

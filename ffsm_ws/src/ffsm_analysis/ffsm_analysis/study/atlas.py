@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from ffsm_analysis.model.poses import displaced, pose_from_vector
+from ffsm_analysis.motion.constraints import ConstraintKind
 from ffsm_analysis.scenario.parallel import (
     EvaluationCanceled,
     Executor,
@@ -334,12 +335,15 @@ class ChunkJob:
                 for c in cells]
 
 
-def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str, Any]:
+def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
+                  cancel: Callable[[], bool] | None = None) -> dict[str, Any]:
     """One row: the MLCC (Fig. 2) of the straight-line task from q_ini to the cell's goal.
 
     The goal is the start pose displaced by the cell's offset and rotation (Eq. 5's x_e_des).
     A task that cannot even be set up (e.g. a goal the trajectory generator refuses) is a row
-    with ``status`` 'error' and its message; an infeasible one is 'incompetent'.
+    with ``status`` 'error' and its message; an infeasible one is 'incompetent', or 'collision'
+    when the clearance constraint (issue #30) makes even lambda = 0 infeasible (the message
+    names the pair).
     """
     from ffsm_analysis.capacity.breakdown import evaluate_capacity
     from ffsm_analysis.capacity.mlcc import evaluate_mlcc
@@ -364,8 +368,9 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
     try:
         tracker = problem.with_task(ee_pose_des=goal).tracker(q)
         payload, _, search = problem.resolved()
-        m = (evaluate_capacity(tracker, payload, search) if spec.breakdown
-             else evaluate_mlcc(tracker, payload, search, complete_motion=False))
+        m = (evaluate_capacity(tracker, payload, search, cancel=cancel) if spec.breakdown
+             else evaluate_mlcc(tracker, payload, search, complete_motion=False,
+                                cancel=cancel))
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status='error', message=str(exc)[:500])
         return row
@@ -373,20 +378,29 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell) -> dict[str,
                lambda_max=float(m.lambda_max), binding=m.binding.kind_name,
                binding_index=int(m.binding.index), binding_time=float(m.binding.time),
                evaluations=int(m.evaluations))
+    b = m.binding
+    if int(b.kind) == int(ConstraintKind.CLEARANCE):      # issue #30: the start or path collides
+        row.update(message=f'clearance {b.label}: {b.value:.4g} m at t = {b.time:.1f} s '
+                           f'(limit {b.limit:.4g} m)')
+        if not m.competent:
+            row['status'] = 'collision'
     for f in m.family_limits or []:
         row[FAMILY_PREFIX + f.name] = float(f.lambda_limit)
     return row
 
 
 def measure_cell_seconds(spec: AtlasSpec, configurations: Sequence[Configuration],
-                         cells: Sequence[Cell]) -> float:
-    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up)."""
-    job = ChunkJob(spec, tuple(configurations))
+                         cells: Sequence[Cell], cancel: Callable[[], bool] | None = None
+                         ) -> float:
+    """Wall time of the first cell evaluated here (the faster of two runs: the first warms up).
+
+    Its runs take ``cancel()`` (``RunCanceled`` ends the measurement, issue #31, R4).
+    """
     as_problem(spec.problem).scenario()
     best = math.inf
     for _ in range(2):
         t0 = time.perf_counter()
-        job(cells[:1])
+        evaluate_cell(spec, configurations[cells[0].configuration], cells[0], cancel)
         best = min(best, time.perf_counter() - t0)
     return best
 
@@ -683,7 +697,8 @@ def plan_atlas(spec: AtlasSpec, max_cells: int | None = None
 
 def _prepare_store(store: AtlasStore, spec: AtlasSpec, confs: Sequence[Configuration],
                    cells: Sequence[Cell], failures: int, resume: bool, chunk_size: int | None,
-                   task_seconds: float, ex: Executor) -> int:
+                   task_seconds: float, ex: Executor,
+                   cancel: Callable[[], bool] | None = None) -> int:
     """The chunk size of the store: its manifest's (resume), or a fresh manifest's."""
     manifest = store.manifest()
     digest = hashlib.sha256(''.join(c.inputs_hash for c in cells).encode()).hexdigest()
@@ -697,7 +712,7 @@ def _prepare_store(store: AtlasStore, spec: AtlasSpec, confs: Sequence[Configura
         store.remove_stale()
         return int(manifest['chunk_size'])
     if chunk_size is None:
-        cell_s = measure_cell_seconds(spec, confs, cells)
+        cell_s = measure_cell_seconds(spec, confs, cells, cancel)
         size = chunk_size_for(cell_s, task_seconds, n_cells=len(cells),
                               workers=max(int(getattr(ex, 'workers', 1) or 1), 1))
     else:
@@ -735,7 +750,7 @@ def run_atlas(spec: AtlasSpec, output: Any, executor: Executor | None = None,
     ex = executor or SerialExecutor()
     store = AtlasStore(output)
     size = _prepare_store(store, spec, confs, cells, failures, resume,
-                          chunk_size, task_seconds, ex)
+                          chunk_size, task_seconds, ex, cancel)
     bounds = chunk_bounds(len(cells), size)
     names = [store.chunk_name(i, cells[a:b]) for i, (a, b) in enumerate(bounds)]
     store.remove_foreign(set(names))            # another chunking's rows would repeat cells
