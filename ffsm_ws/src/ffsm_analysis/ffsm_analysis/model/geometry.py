@@ -26,6 +26,7 @@ MoveIt convention).  The pair groups are ``arm-self``, ``arm-spacecraft``, ``pay
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 import math
@@ -47,6 +48,8 @@ MAX_MESH_BYTES = 64 * 2**20      # a mesh file larger than this is refused
 LINK_DENSITY = 1000.0            # kg/m^3: effective density of a hollow link (default radius)
 MIN_LINK_RADIUS = 0.02           # m
 MAX_RADIUS_FRACTION = 0.25       # default radius <= this fraction of the link's length
+# Counters of the clearance checks (benchmarks read them): distance queries and samples covered.
+STATS = {'queries': 0, 'samples': 0}
 GROUPS = ('arm-self', 'arm-spacecraft', 'payload-arm', 'payload-spacecraft', 'arm-obstacle',
           'payload-obstacle', 'spacecraft-obstacle')
 
@@ -430,19 +433,26 @@ class CollisionScene:
         gm, gd = self.model, sd.geometry
         results = gd.distanceResults
         compute = pin.computeDistances
-        reach = self.motion_bound(model, qfull[:stop])
-        j = 0
+        bound = self.motion_bound(model, qfull[:stop])
+        reach = bound.tolist() if bound is not None else None
+        rows = list(qfull[:stop])
+        j = queries = 0
+        found = None
         while j < stop:
-            k = compute(model, data, gm, gd, qfull[j])
+            queries += 1
+            k = compute(model, data, gm, gd, rows[j])
             d = results[k].min_distance
             if d < limit:
-                return j, int(k), float(d)
+                found = j, int(k), float(d)
+                break
             if reach is None:
                 j += 1
-                continue
-            target = reach[j] + 0.5 * (d - limit) * (1.0 - 1e-9) - 1e-12
-            j = max(j + 1, int(np.searchsorted(reach, target, side='right')))
-        return None
+            else:
+                j = max(j + 1, bisect_right(reach, reach[j] + 0.5 * (d - limit) * (1.0 - 1e-9)
+                                            - 1e-12))
+        STATS['samples'] += stop
+        STATS['queries'] += queries
+        return found
 
     def motion_bound(self, model: pin.Model, qfull: np.ndarray) -> np.ndarray | None:
         """(k,) accumulated bound of how far any point of a moving object travels from sample 0.

@@ -507,7 +507,7 @@ def payload_from_msgs(seq: Any, scenario: Scenario,
     dft = scenario.payload
     if spec is None:
         return dft
-    sysm = scenario.system
+    sysm, size = scenario.system, payload_size_bound(scenario)
     frame = str(spec.frame) or dft.frame or sysm.last_link_frame
     if len(frame) > MAX_NAME_LENGTH:
         raise RequestError(f'payload.frame: a frame name of at most {MAX_NAME_LENGTH} '
@@ -541,12 +541,10 @@ def payload_from_msgs(seq: Any, scenario: Scenario,
         out = Payload(mass=mass if mass > 0.0 else dft.mass,
                       principal_inertia=(pi if any(pi) else dft.principal_inertia),
                       com=com if any(com) else placement.actInv(dft.com), rotation=rot,
-                      coefficients=tuple(coeffs),
-                      shape=payload_shape(spec, dft, payload_size_bound(scenario))
+                      coefficients=tuple(coeffs), shape=payload_shape(spec, dft, size)
                       ).expressed_in(placement, frame)
     except ValueError as exc:
         raise RequestError(str(exc)) from exc
-    size = payload_size_bound(scenario)
     dist = float(np.linalg.norm(out.com))
     if dist > size:
         raise RequestError(f'payload.com: {dist:.6g} m from the last link exceeds the bound '

@@ -546,8 +546,7 @@ def _check_joint_counts(cfg: dict, limits: dict, system: FreeFloatingManipulator
 
 
 def load_scenario(path: str | Path = 'paper', robot_description: str = '',
-                  end_effector_frame: str = '',
-                  spacecraft: SpacecraftSpec | None = None,
+                  end_effector_frame: str = '', spacecraft: SpacecraftSpec | None = None,
                   spacecraft_body: Shape | None = None) -> Scenario:
     """Load a scenario by file path or by name (``paper``, ``variant_base_inertia``).
 
