@@ -104,6 +104,7 @@ SLOW_TESTS = {                   # single core tests of several seconds (the fas
     'test_optimized_path_beats_the_straight_line_and_reproduces_its_lambda',
     'test_same_seed_same_result_and_pso_too',
     'test_wheel_families_bind_the_held_capacity',      # issue #22: four capacity searches
+    'test_the_optimized_path_keeps_its_clearance_checked_with_coal',   # issue #30: two CMA-ES
 }
 SYSTEM_TESTS = {                 # tests of core modules that start processes of their own
     'test_workers_die_with_a_killed_parent', 'test_busy_node_stops_on_signal_and_its_workers_die',

@@ -106,8 +106,9 @@ class Rejected:
 
 
 def run_action(ros: dict, action_type: Any, name: str, goal: Any, timeout: float = 120.0,
-               feedback: list | None = None, cancel_after_accept: bool = False) -> Any:
-    """Send a goal, optionally cancel it at once, and return the wrapped result.
+               feedback: list | None = None, cancel_after_accept: bool = False,
+               cancel_after_feedback: bool = False) -> Any:
+    """Send a goal, optionally cancel it at once (or at its first feedback), return the result.
 
     A rejected goal returns :class:`Rejected` with the newest line the analysis node published
     on ``<ns>/goal_rejections`` for this action (empty if none came within a few seconds).
@@ -119,6 +120,8 @@ def run_action(ros: dict, action_type: Any, name: str, goal: Any, timeout: float
     reasons = ros.get('rejections', [])
     assert client.wait_for_server(timeout_sec=DISCOVERY_S), f'{name} not available'
     seen = len(reasons)
+    if cancel_after_feedback and feedback is None:
+        feedback = []
     fb = (lambda m: feedback.append(m.feedback)) if feedback is not None else None
     handle = wait_future(client.send_goal_async(goal, feedback_callback=fb), timeout, name)
     if not handle.accepted:
@@ -128,7 +131,13 @@ def run_action(ros: dict, action_type: Any, name: str, goal: Any, timeout: float
         return Rejected(reasons[-1] if len(reasons) > seen else '')
     if cancel_after_accept:
         handle.cancel_goal_async()
-    return wait_future(handle.get_result_async(), timeout, name)
+    result = handle.get_result_async()
+    if cancel_after_feedback:
+        deadline = time.monotonic() + timeout
+        while not feedback and not result.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        handle.cancel_goal_async()
+    return wait_future(result, timeout, name)
 
 
 def wait_for(ros: dict, msg_type: Any, topic: str, predicate: Any = lambda m: True,

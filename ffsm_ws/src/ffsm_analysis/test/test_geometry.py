@@ -392,3 +392,44 @@ def test_an_unresolvable_mesh_leaves_the_analysis_but_refuses_clearance(tmp_path
     TrajectoryTracker(sc.system, task, sc.limits).simulate(sc.payload, 0.0)    # no geometry
     with pytest.raises(GeometryError, match='package://missing/l2.stl'):
         TrajectoryTracker(sc.system, task, _limits(sc, 0.0))
+
+
+def _coal_series(system, scene, base, q):
+    """(k, P) distances recomputed with coal per pair (pin FK, coal.distance): independent of
+    the scene's ``computeDistances`` path and of its skipping search."""
+    model, data = system.model, system.model.createData()
+    geoms = [o.shape.geometry() for o in scene.objects]
+    out = np.zeros((len(q), scene.size))
+    for i in range(len(q)):
+        pin.forwardKinematics(model, data, np.r_[base[i], q[i]])
+        poses = [(data.oMi[o.joint] if o.joint > 0 else pin.SE3.Identity()) * o.se3()
+                 for o in scene.objects]
+        for p, (a, b) in enumerate(scene.pairs):
+            out[i, p] = coal.distance(
+                geoms[a], coal.Transform3s(poses[a].rotation, poses[a].translation),
+                geoms[b], coal.Transform3s(poses[b].rotation, poses[b].translation),
+                coal.DistanceRequest(), coal.DistanceResult())
+    return out
+
+
+def test_the_optimized_path_keeps_its_clearance_checked_with_coal():
+    """Maximum-payload paths with clearance on stay >= clearance_min along the whole returned
+    motion; with clearance off the optimizer's path enters the cube (what clearance prevents)."""
+    import ffsm_analysis.optimization.trajectory_optimization as topt
+
+    sc = load_scenario('variant_clearance')
+    q = sc.configuration('B')
+    task = sc.task(q)
+    space = topt.space_for_task(sc.system, task, 120.0, harmonics=2, max_deviation=2.5)
+    d_min = float(sc.limits.clearance_min[0])
+    off = dataclasses.replace(sc.limits, clearance_min=())
+    for limits, keeps in ((sc.limits, True), (off, False)):
+        res = topt.optimize_trajectory((sc.system, task, limits), q, space, sc.payload,
+                                       sc.search, topt.TrajectorySearch(budget=6, seed=2,
+                                                                        sigma0=0.15))
+        run = TrajectoryTracker(sc.system, dataclasses.replace(task, ee_trajectory=res.trajectory),
+                                off).simulate(sc.payload, res.mlcc.lambda_max, early_exit=False)
+        assert run.complete
+        d = _coal_series(sc.system, sc.system.geometry, run.base, run.q)
+        np.testing.assert_allclose(d, run.clearance(), atol=1e-6)
+        assert bool(d.min() >= d_min) is keeps, (limits.clearance_min, d.min())

@@ -72,10 +72,11 @@ def test_atlas_action_stores_the_core_table_with_feedback(ros, tmp_path):
 
 def test_a_canceled_atlas_resumes_to_the_full_table(ros, tmp_path):
     # 18 cells of ~0.2 s (the scenario's 0.1 s period): two chunks of ~2 s; a cancel sent at
-    # once lands before the second chunk starts.
+    # the first chunk's feedback lands before the second chunk is done (a cancel sent at once
+    # lands in the chunk-size measurement, issue #31 R4: nothing stored yet).
     goal = _goal('maps/cancel', dt_s=0.1, points=(3, 3, 1))
     res = run_action(ros, ComputeAtlas, f'/{NS}/compute_atlas', goal, timeout=300,
-                     cancel_after_accept=True).result
+                     cancel_after_feedback=True).result
     assert res.error_code == ComputeAtlas.Result.CANCELED, res.error_msg
     assert res.cells_done < 18 and 'resume' in res.error_msg
     goal.resume = True
