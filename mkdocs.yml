@@ -47,6 +47,7 @@ nav:
       - Configuration: configuration.md
       - Analyze your own robot: robots.md
       - Tasks, constraints and redundancy: tasks.md
+      - Geometry and collisions: geometry.md
   - Results:
       - Results versus the paper: results.md
       - What the analysis shows: analysis.md

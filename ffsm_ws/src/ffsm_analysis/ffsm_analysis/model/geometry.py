@@ -405,15 +405,34 @@ class CollisionScene:
         """(P,) signed distance of every active pair at configuration ``q`` (m; < 0: overlap)."""
         if not self.pairs:
             return np.zeros(0)
-        pin.computeDistances(model, data, self.model, sd.geometry, q)
-        return np.array([r.min_distance for r in sd.geometry.distanceResults])
+        return self.series(model, data, sd, np.asarray(q, dtype=float)[None])[0]
 
     def series(self, model: pin.Model, data: pin.Data, sd: SceneData,
                qfull: np.ndarray) -> np.ndarray:
-        """(k, P) signed distances along the configurations ``qfull`` (k, nq)."""
+        """(k, P) signed distances along the configurations ``qfull`` (k, nq).
+
+        Pair by pair (``computeDistance``): reading back all of ``distanceResults`` from Python
+        costs several times the distance queries themselves.
+        """
         out = np.zeros((qfull.shape[0], self.size))
-        for i in range(qfull.shape[0]):
-            out[i] = self.distances(model, data, sd, qfull[i])
+        gm, gd = self.model, sd.geometry
+        fk, place, dist = pin.forwardKinematics, pin.updateGeometryPlacements, pin.computeDistance
+        pairs = range(self.size)
+        for i, q in enumerate(qfull):
+            fk(model, data, q)
+            place(model, data, gm, gd)
+            out[i] = [dist(gm, gd, p).min_distance for p in pairs]
+        return out
+
+    def pair_series(self, model: pin.Model, data: pin.Data, sd: SceneData, qfull: np.ndarray,
+                    pair: int) -> np.ndarray:
+        """(k,) signed distance of one pair along ``qfull``."""
+        gm, gd = self.model, sd.geometry
+        out = np.zeros(qfull.shape[0])
+        for i, q in enumerate(qfull):
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, gm, gd)
+            out[i] = pin.computeDistance(gm, gd, pair).min_distance
         return out
 
     def first_below(self, model: pin.Model, data: pin.Data, sd: SceneData, qfull: np.ndarray,

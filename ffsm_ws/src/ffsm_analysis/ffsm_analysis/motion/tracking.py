@@ -253,7 +253,25 @@ class TrackingResult:
         fams = self.families()
         f = family_of(fams, kind) if kind is not None else None
         if f is None:
-            return bool(any(np.any(g.near_boundary(self.series(g.quantity))) for g in fams))
+            return bool(any(self._near(g, -1) for g in fams))
+        return self._near(f, index)
+
+    def _near(self, f: Constraint, index: int) -> bool:
+        """Eq. 21 for family ``f`` (constraint ``index``, or any when -1).
+
+        A feasible run's clearance (all pairs >= the limit) is near its boundary when some pair
+        comes within the tolerance: one skipping scan of the scene (no full distance series).
+        """
+        if f.posthoc and self.feasible and self._clearance is None:
+            scene = self.scene if self.scene is not None else self.tracker.system.geometry
+            data = self.tracker.run_data
+            qfull = np.hstack((self.base, self.q))
+            limit = float(f.limit) + float(np.max(f.tol))
+            if index < 0:
+                return scene.first_below(data.model, data.data, data.scene_data(scene), qfull,
+                                         limit, len(qfull)) is not None
+            d = scene.pair_series(data.model, data.data, data.scene_data(scene), qfull, index)
+            return bool(abs(d.min() - f.limit) <= float(np.max(f.tol)))
         t = f.near_boundary(self.series(f.quantity))
         return bool(t[index] if index >= 0 else np.any(t))
 
