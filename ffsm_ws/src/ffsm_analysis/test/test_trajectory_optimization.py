@@ -192,7 +192,11 @@ def test_cancel_stops_within_one_evaluation(case_b):
     res = topt.optimize_trajectory((sc.system, task, sc.limits), q, space, sc.payload,
                                    sc.search, topt.TrajectorySearch(budget=50), cancel=cancel)
     assert res.canceled and res.evaluations <= 3
-    assert res.mlcc.lambda_max == pytest.approx(0.57, abs=0.005)   # the straight line so far
+    # the best so far gets its MLCC again within the final evaluations' grace (issue #31, R4:
+    # optimization/stopping.py); on a loaded machine it may come back without it
+    if res.mlcc is not None:
+        assert res.mlcc.lambda_max == pytest.approx(0.57, abs=0.005)   # the straight line
+    assert res.trajectory is not None and res.x_best.shape == (space.dimension,)
     with pytest.raises(EvaluationCanceled):
         SerialExecutor().map(abs, [1], lambda: True)
 

@@ -633,4 +633,7 @@ def attach_geometry(sc: Scenario, section: Any, base_dir: Path,
                         f'refused): {exc}')
         return
     sc.system.geometry = scene
-    sc.notes.extend(scene.notes + scene.warnings)     # logged; answers without clearance hold
+    # Logged (answers without clearance hold).  A DH model has no collision elements by
+    # definition: its capsules are the documented default, listed by describe_robot.
+    sc.notes.extend(scene.notes + scene.warnings if sc.urdf_text else
+                    [w for w in scene.warnings if 'meshes not found' in w])
