@@ -147,9 +147,10 @@ def test_singular_values_match_numpy_on_the_generalized_jacobian(variant):
 def test_singularity_bound_capacity(paper):
     """Paper arm, loose limits: the capacity ends where the arm runs into a singularity.
 
-    sigma_min(J*) of the run just above lambda_max falls below 1e-2; the nominal binding is the
-    joint rate, but a 5 x higher rate limit moves lambda_max by < 1 % (a genuine rate bound
-    would scale): the result is reported as bound by the singularity.
+    sigma_min(J*) of the run just above lambda_max falls below 1e-2; the limit first reached is
+    the joint rate, but a 5 x higher rate limit moves lambda_max by < 1 % (a genuine rate bound
+    would scale): the result is reported as bound by the singularity, and the rows agree (the
+    joint-rate row is marked singular, the singularity row binds at its limit; issue #35 F3).
     """
     out = {}
     for rate in (0.2, 1.0):
@@ -163,8 +164,13 @@ def test_singularity_bound_capacity(paper):
     for r in (lo, hi):
         assert r.binding.kind == ConstraintKind.SINGULARITY and r.singularity.near_singular
         assert r.binding.value < r.binding.limit == 1e-2
-        assert binding_family(r.family_limits).kind == ConstraintKind.JOINT_RATE
-        assert 'singularity' in r.summary()
+        rows = {c.name: c for c in r.family_limits}
+        assert rows['joint_rate'].singular and rows['joint_rate'].min_singular_value < 1e-2
+        assert rows['singularity'].binds and rows['singularity'].singular
+        assert rows['singularity'].lambda_limit == rows['joint_rate'].lambda_limit
+        assert 'joint_rate' in rows['singularity'].label
+        assert binding_family(r.family_limits).kind == ConstraintKind.SINGULARITY
+        assert 'bound by singularity' in r.summary() and 'next: joint_rate' not in r.summary()
     # A well-conditioned result is not flagged (variant: sigma_min ~ 0.66).
     v = load_scenario('variant_base_inertia')
     r = evaluate_capacity(tracker(v, 'A'), v.payload, v.search)

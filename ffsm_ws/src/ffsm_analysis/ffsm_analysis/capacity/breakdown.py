@@ -19,16 +19,22 @@ a binding reached through such a blow-up into a singularity binding.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from ffsm_analysis.capacity.mlcc import Binding, Evaluation, SearchSettings, repeated_line_search
+from ffsm_analysis.capacity.mlcc import (
+    Binding,
+    Evaluation,
+    SearchSettings,
+    ranked_limits,
+    repeated_line_search,
+)
 from ffsm_analysis.model.free_floating import LWA
-from ffsm_analysis.motion.constraints import Constraint, ConstraintKind
+from ffsm_analysis.motion.constraints import Constraint, ConstraintKind, index_name
 
 if TYPE_CHECKING:
     from ffsm_analysis.model.payload import Payload
@@ -53,6 +59,13 @@ class FamilyCapacity:
     time: float = math.nan
     evaluations: int = 0
     label: str = ''              # the index's name when the run names it (a clearance pair)
+    # sigma_min(J*) along the run just above ``lambda_limit`` up to this family's violation
+    # (nan: not measured).  ``singular``: it is below the near-singular threshold, so this
+    # limit is a singularity's blow-up, not the family's own: the singularity row reports it
+    # and the binding, ``next:`` and :func:`binding_family` skip this row
+    # (:func:`ffsm_analysis.capacity.mlcc.ranked_limits`).
+    min_singular_value: float = math.nan
+    singular: bool = False
 
 
 @dataclass
@@ -99,9 +112,14 @@ class _RunCache:
         return out
 
 
+DEFAULT_NEAR_SINGULAR = 1e-2    # sigma_min(J*) threshold (node parameter near_singular_threshold)
+
+
 def family_capacities(tracker: TrajectoryTracker, payload: Payload,
                       settings: SearchSettings | None = None,
-                      cancel: Any = None) -> list[FamilyCapacity]:
+                      cancel: Any = None,
+                      near_singular_threshold: float = DEFAULT_NEAR_SINGULAR
+                      ) -> list[FamilyCapacity]:
     """Per constraint family: the MLCC with only that family checked (Section 3.3's search).
 
     Families in the paper's order, then the extras, then exact singularity.  Unlike the MLCC
@@ -111,10 +129,16 @@ def family_capacities(tracker: TrajectoryTracker, payload: Payload,
     (variant B: torque alone 0.5748, base attitude alone 0.5728).  A complete run that hits a
     singular J* (Cholesky failure) is infeasible for the singularity pseudo-family only; the
     other families are judged on the samples before it.
+
+    Each binding family's limit is then checked for a singularity: when sigma_min(J*) of the
+    run just above it falls below ``near_singular_threshold`` before that family's violation,
+    the row is ``singular`` (a blow-up by 1 / sigma_min, whatever the family: kinematic or
+    payload-dependent) and the singularity row binds at the smallest such limit
+    (:func:`_singularity_row`), so the binding, ``next:`` and these rows agree.
     """
     st = (settings or SearchSettings()).validated()
     cache = _RunCache(tracker, payload, list(tracker.families), cancel)
-    out = []
+    out, uppers = [], []
     for name, kind in [(f.name, f.kind) for f in cache.families] + [
             ('singularity', ConstraintKind.SINGULARITY)]:
 
@@ -124,20 +148,71 @@ def family_capacities(tracker: TrajectoryTracker, payload: Payload,
 
         sr = repeated_line_search(evaluate, st, lambda best, upper: False)
         above = [e for e in sr.trace if not e.feasible and e.lam > sr.lambda_max]
-        v = min(above, key=lambda e: e.lam).detail.violation if above else None
+        first = min(above, key=lambda e: e.lam) if above else None
+        v = first.detail.violation if first is not None else None
+        uppers.append(first.lam if first is not None and sr.competent else math.nan)
         out.append(FamilyCapacity(
             kind=kind, name=name, lambda_limit=sr.lambda_max if sr.competent else 0.0,
             binds=bool(above) or not sr.competent,
             index=int(v.index) if v is not None else -1,
             time=float(v.time) if v is not None else math.nan,
             evaluations=sr.evaluations, label=v.label if v is not None else ''))
+    return _singular_rows(tracker, payload, out, uppers, near_singular_threshold, cancel)
+
+
+def _singular_rows(tracker: TrajectoryTracker, payload: Payload, rows: list[FamilyCapacity],
+                   uppers: list[float], threshold: float, cancel: Any) -> list[FamilyCapacity]:
+    """sigma_min(J*) above each binding family's limit; blow-ups fold into the last row."""
+    runs: dict[float, tuple[Any, np.ndarray]] = {}
+    out = []
+    for row, lam in zip(rows[:-1], uppers[:-1], strict=True):
+        if not (row.binds and math.isfinite(lam)):
+            out.append(row)
+            continue
+        if lam not in runs:
+            res = tracker.simulate(payload, lam, early_exit=False, cancel=cancel)
+            runs[lam] = (res, singular_values(tracker, res, payload, lam))
+        res, sv = runs[lam]
+        upto = res.times <= row.time if math.isfinite(row.time) else np.ones(sv.size, bool)
+        upto &= sv > 0.0                   # 0: base inertia not positive definite (exact row)
+        if not upto.any():
+            out.append(row)
+            continue
+        k = int(np.flatnonzero(upto)[np.argmin(sv[upto])])
+        out.append(replace(row, min_singular_value=float(sv[k]),
+                           singular=bool(sv[k] < threshold)))
+    names = list(getattr(tracker.system, 'joint_names', []))
+    out.append(_singularity_row(rows[-1], out, runs, uppers, threshold, names))
     return out
 
 
+def _singularity_row(exact: FamilyCapacity, rows: list[FamilyCapacity],
+                     runs: dict[float, tuple[Any, np.ndarray]], uppers: list[float],
+                     threshold: float, joint_names: list[str]) -> FamilyCapacity:
+    """The singularity row: exact (a singular base inertia) or the smallest blow-up limit."""
+    blown = [(r, lam) for r, lam in zip(rows, uppers[:-1], strict=True) if r.singular]
+    if not blown:
+        return exact
+    r, lam = min(blown, key=lambda p: p[0].lambda_limit)
+    if exact.binds and exact.lambda_limit <= r.lambda_limit:
+        return exact
+    res, sv = runs[lam]
+    k = int(np.flatnonzero(sv == r.min_singular_value)[0])
+    what = f'{r.name} {r.label or index_name(r.kind, r.index, joint_names)}'.strip()
+    return replace(exact, lambda_limit=r.lambda_limit, binds=True, index=-1,
+                   time=float(res.times[k]), min_singular_value=r.min_singular_value,
+                   singular=True,
+                   label=f'sigma_min(J*) {r.min_singular_value:.2g} < {threshold:g}: '
+                         f'{what} blows up')
+
+
 def binding_family(capacities: list[FamilyCapacity]) -> FamilyCapacity | None:
-    """The family with the smallest limit among those that bind (paper order breaks ties)."""
-    binding = [c for c in capacities if c.binds]
-    return min(binding, key=lambda c: c.lambda_limit) if binding else None
+    """The family with the smallest limit among those that bind (paper order breaks ties).
+
+    A singularity's blow-up counts as the singularity row's (:func:`mlcc.ranked_limits`).
+    """
+    ranked = ranked_limits(capacities)
+    return ranked[0] if ranked else None
 
 
 def singular_values(tracker: TrajectoryTracker, res: Any, payload: Payload,
@@ -211,9 +286,6 @@ def singularity_binding(binding: Binding, report: SingularityReport) -> Binding:
                    report.upper_min_singular_value, report.threshold)
 
 
-DEFAULT_NEAR_SINGULAR = 1e-2    # sigma_min(J*) threshold (node parameter near_singular_threshold)
-
-
 def evaluate_capacity(tracker: TrajectoryTracker, payload: Payload,
                       settings: SearchSettings | None = None,
                       near_singular_threshold: float = DEFAULT_NEAR_SINGULAR,
@@ -221,10 +293,11 @@ def evaluate_capacity(tracker: TrajectoryTracker, payload: Payload,
     """The MLCC (:func:`ffsm_analysis.capacity.mlcc.evaluate_mlcc`) with its capacity breakdown.
 
     Adds ``family_limits`` (:func:`family_capacities`) and the ``singularity`` report, and
-    reports as binding the family with the smallest limit (its worst sample at lambda_max), a
-    singularity when the run just above lambda_max passes J* below the threshold, or
-    ``Binding.none()`` when nothing binds up to ``lambda_upper``.  ``cancel`` is handed to
-    every run (``tracking.RunCanceled``).
+    reports as binding the first of :func:`~ffsm_analysis.capacity.mlcc.ranked_limits` (the
+    family with the smallest limit, at its worst sample at lambda_max, or the singularity when
+    that limit is a blow-up: value sigma_min, limit the threshold), or ``Binding.none()`` when
+    nothing binds up to ``lambda_upper``: the binding, the summary's ``next:`` and the rows are
+    one computation.  ``cancel`` is handed to every run (``tracking.RunCanceled``).
     """
     from ffsm_analysis.capacity.mlcc import evaluate_mlcc
 
@@ -232,14 +305,22 @@ def evaluate_capacity(tracker: TrajectoryTracker, payload: Payload,
         raise ValueError('near_singular_threshold: must be finite and >= 0')
     st = (settings or SearchSettings()).validated()
     res = evaluate_mlcc(tracker, payload, st, cancel=cancel)
-    caps = family_capacities(tracker, payload, st, cancel)
+    if res.unreachable:                  # no family limit means anything beyond the reach
+        res.family_limits = []
+        res.singularity = singularity_report(tracker, payload, res.motion, 0.0, None, 0.0,
+                                             near_singular_threshold)
+        return res
+    caps = family_capacities(tracker, payload, st, cancel, near_singular_threshold)
     res.family_limits = caps
     above = [e for e in res.trace if not e.feasible and e.lam > res.lambda_max]
-    if res.competent and res.binding.kind != ConstraintKind.NONE:
-        fam = binding_family(caps)
-        if fam is not None and fam.kind == ConstraintKind.SINGULARITY:
-            res.binding = Binding(ConstraintKind.SINGULARITY, -1, fam.time, math.nan, math.nan)
-        elif fam is not None and fam.index >= 0:
+    fam = binding_family(caps)
+    if res.binding.kind != ConstraintKind.NONE and fam is not None:
+        if fam.kind == ConstraintKind.SINGULARITY:
+            res.binding = Binding(ConstraintKind.SINGULARITY, -1, fam.time,
+                                  fam.min_singular_value,
+                                  near_singular_threshold if fam.singular else math.nan,
+                                  fam.label)
+        elif fam.index >= 0:
             res.binding = res.motion.peak(fam.kind, fam.index)
     upper = upper_lam = None
     if res.competent and above:
@@ -247,5 +328,4 @@ def evaluate_capacity(tracker: TrajectoryTracker, payload: Payload,
         upper = tracker.simulate(payload, upper_lam, early_exit=True, cancel=cancel)
     res.singularity = singularity_report(tracker, payload, res.motion, res.lambda_max, upper,
                                          upper_lam or 0.0, near_singular_threshold)
-    res.binding = singularity_binding(res.binding, res.singularity)
     return res

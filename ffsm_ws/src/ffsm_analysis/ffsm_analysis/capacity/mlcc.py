@@ -28,6 +28,7 @@ import time
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ffsm_analysis.model.payload import check_coefficient
+from ffsm_analysis.model.reach import path_reach
 from ffsm_analysis.motion.constraints import Binding, ConstraintKind
 
 if TYPE_CHECKING:
@@ -137,6 +138,18 @@ def repeated_line_search(
     return done(True, best, st.max_refinements, False)
 
 
+def ranked_limits(rows: Any) -> list[Any]:
+    """The binding rows of a capacity breakdown, smallest limit first (stable: paper order).
+
+    A row whose limit is a singularity's blow-up (``singular``, sigma_min(J*) below the
+    threshold before its violation) is left out: the singularity row stands for it.  The
+    binding (first), the summary's ``next:`` and the rows all read this one ranking.
+    """
+    kept = [c for c in rows or () if c.binds and not (getattr(c, 'singular', False)
+                                                      and c.kind != ConstraintKind.SINGULARITY)]
+    return sorted(kept, key=lambda c: c.lambda_limit)
+
+
 class RunOutcome(NamedTuple):
     """What the search keeps of a tracking run it no longer needs in full."""
 
@@ -164,6 +177,9 @@ class MlccResult:
     lambda_upper: float = 1.0            # the search's start value (capacity asked up to)
     family_limits: list[Any] | None = None    # capacity.FamilyCapacity per family, if computed
     singularity: Any = None              # capacity.SingularityReport, if computed
+    # The path leaves the arm's reach and the task is infeasible without payload
+    # (``model.reach``): the message, with the distance from joint 1 and the reach; '' otherwise.
+    unreachable: str = ''
 
     @property
     def wheel_momentum_peak(self) -> Any:
@@ -172,6 +188,8 @@ class MlccResult:
 
     def summary(self, joint_names: list[str] | None = None) -> str:
         """One line for people: lambda_max, mass, binding, and the next family's limit."""
+        if self.unreachable:
+            return f'incompetent, {self.unreachable}'
         head = (f'lambda_max {self.lambda_max:.4f} ({self.payload_mass / 1e3:.4g} t)'
                 if self.competent else 'incompetent (infeasible even without payload)')
         b = self.binding
@@ -181,10 +199,13 @@ class MlccResult:
         text = f'{head}, bound by {b.kind_name}' + (f' {name}' if name else '')
         if math.isfinite(b.time):
             text += f' at t = {b.time:.1f} s'
-        others = sorted((c for c in self.family_limits or () if c.binds and c.kind != b.kind),
-                        key=lambda c: c.lambda_limit)
+        if b.kind == ConstraintKind.SINGULARITY and math.isfinite(b.value) and not b.label:
+            text += f' (sigma_min(J*) {b.value:.2g})'
+        others = [c for c in ranked_limits(self.family_limits) if c.kind != b.kind]
         if others:
             text += f'; next: {others[0].name} at lambda {others[0].lambda_limit:.4f}'
+            if others[0].kind == ConstraintKind.SINGULARITY and others[0].label:
+                text += f' ({others[0].label})'
         if self.singularity is not None and self.singularity.near_singular:
             text += (f'; near-singular J* (sigma_min {self.singularity.min_singular_value:.3g}'
                      f' < {self.singularity.threshold:g})')
@@ -202,6 +223,8 @@ def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
     than the prefix up to the first violation; its ``complete``/``feasible`` say what it is.
     ``cancel`` is handed to every run (``tracking.RunCanceled`` ends the search).
     """
+    if (far := _unreachable(tracker, payload, settings, complete_motion, cancel)) is not None:
+        return far
     kept: list[Evaluation] = []
 
     def evaluate(lam: float) -> Evaluation:
@@ -249,6 +272,29 @@ def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
         evaluations=sr.evaluations, refinements=sr.refinements, converged=sr.converged,
         compute_time=sr.compute_time, trace=sr.trace,
         lambda_upper=(settings or SearchSettings()).lambda_upper)
+
+
+def _unreachable(tracker: TrajectoryTracker, payload: Payload, settings: SearchSettings | None,
+                 complete_motion: bool, cancel: Callable[[], bool] | None) -> MlccResult | None:
+    """An incompetent result labelled unreachable, or None (the search decides).
+
+    Unreachable: the path leaves the arm's reach and the run without payload fails (one run,
+    no search).
+    """
+    far = path_reach(tracker)
+    if far is None:
+        return None
+    t0 = time.perf_counter()
+    motion = tracker.simulate(payload, 0.0, early_exit=not complete_motion, cancel=cancel)
+    if motion.feasible:
+        return None                        # the base's motion brought it in reach: search
+    return MlccResult(
+        competent=False, lambda_max=0.0, payload_mass=payload.mass_of(0.0),
+        payload_inertia=payload.inertia_matrix_of(0.0), binding=Binding.none(),
+        tau_max=motion.tau_max, phi_b_max=motion.phi_b_max, motion=motion, evaluations=1,
+        refinements=0, converged=False, compute_time=time.perf_counter() - t0,
+        trace=[Evaluation(0.0, False, False, motion)],
+        lambda_upper=(settings or SearchSettings()).lambda_upper, unreachable=far.message)
 
 
 def check_feasibility(tracker: TrajectoryTracker, payload: Payload, lam: float,

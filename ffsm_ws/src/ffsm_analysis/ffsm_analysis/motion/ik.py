@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffsm_analysis.model.free_floating import FreeFloatingManipulator
+from ffsm_analysis.model.reach import check_reach
 
 
 @dataclass
@@ -121,6 +122,8 @@ def solve_initial_configuration(system: FreeFloatingManipulator, target: pin.SE3
             return IkResult(True, wrapped, it, ep, er, 'converged')
     pin.framesForwardKinematics(model, data, q)
     err = pin.log6(data.oMf[system.ee_id].inverse() * target).vector
+    far = check_reach(system, target.translation, base, 'target')
     return IkResult(False, q[7:].copy(), int(max_iterations), float(np.linalg.norm(err[:3])),
                     float(np.linalg.norm(err[3:])),
-                    f'no convergence to ||dq|| <= {tolerance} in {max_iterations} iterations')
+                    (f'{far.message}; ' if far is not None else '')
+                    + f'no convergence to ||dq|| <= {tolerance} in {max_iterations} iterations')

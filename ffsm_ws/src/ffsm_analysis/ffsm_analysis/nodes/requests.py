@@ -20,9 +20,11 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ffsm_analysis.capacity.mlcc import SearchSettings
 from ffsm_analysis.capacity.time_optimal import DEFAULT_SAFETY, TimeOptimalSettings
+from ffsm_analysis.model import reach as model_reach
 from ffsm_analysis.model.geometry import GeometryError, Shape
 from ffsm_analysis.model.payload import Payload, PayloadError, check_coefficient
 from ffsm_analysis.model.poses import displaced, pose_text
+from ffsm_analysis.model.reach import check_reach
 from ffsm_analysis.motion.attitude_control import BaseControl
 from ffsm_analysis.motion.constraints import ConstraintLimits
 from ffsm_analysis.motion.ik import IkSettings, solve_initial_configuration
@@ -138,15 +140,11 @@ def _check_reach(scenario: Scenario, target: pin.SE3, base: pin.SE3, field: str,
     The message gives a reachable pose: the start pose ``start`` when known, else the end
     effector of the default configuration.
     """
-    model = scenario.system.model
-    reach = arm_reach(scenario)
-    shoulder = base.act(model.jointPlacements[2].translation)
-    dist = float(np.linalg.norm(target.translation - shoulder))
-    if dist > reach * 1.001:
+    far = check_reach(scenario.system, target.translation, base, field)
+    if far is not None:
         hint = (f'the start pose is {pose_text(start)}' if start is not None
                 else default_start(scenario, base))
-        raise RequestError(f'{field}: unreachable, {dist:.3f} m from joint 1 but the arm reaches '
-                           f'at most {reach:.3f} m ({hint})')
+        raise RequestError(f'{far.message} ({hint})')
 
 
 def resolve_q_ini(msg: TaskDefinition, scenario: Scenario, base: pin.SE3,
@@ -592,12 +590,8 @@ def payload_shape(spec: Any, default: Payload, size_bound: float) -> Shape | Non
 
 
 def arm_reach(scenario: Scenario) -> float:
-    """Upper bound of the distance from joint 1 to the end effector (sum of link offsets)."""
-    model = scenario.system.model
-    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
-                for j in range(3, model.njoints))
-    return reach + float(np.linalg.norm(model.frames[scenario.system.ee_id].placement
-                                        .translation))
+    """Upper bound of the distance from joint 1 to the end effector (``model.reach``)."""
+    return model_reach.arm_reach(scenario.system)
 
 
 def payload_size_bound(scenario: Scenario) -> float:

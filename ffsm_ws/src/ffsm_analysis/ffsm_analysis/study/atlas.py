@@ -334,7 +334,9 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
 
     The goal is the start pose displaced by the cell's offset and rotation (Eq. 5's x_e_des).
     A task that cannot even be set up (e.g. a goal the trajectory generator refuses) is a row
-    with ``status`` 'error' and its message; an infeasible one is 'incompetent', or 'collision'
+    with ``status`` 'error' and its message; a goal beyond the arm's reach is 'unreachable'
+    (the message gives the distance from joint 1 and the reach, ``model.reach``); an infeasible
+    one is 'incompetent', or 'collision'
     when the clearance constraint (issue #30) makes even lambda = 0 infeasible (the message
     names the pair).
     """
@@ -367,7 +369,8 @@ def evaluate_cell(spec: AtlasSpec, conf: Configuration, cell: Cell,
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         row.update(status='error', message=str(exc)[:500])
         return row
-    row.update(status='ok' if m.competent else 'incompetent', competent=bool(m.competent),
+    row.update(status='ok' if m.competent else 'unreachable' if m.unreachable else 'incompetent',
+               message=m.unreachable, competent=bool(m.competent),
                lambda_max=float(m.lambda_max), binding=m.binding.kind_name,
                binding_index=int(m.binding.index), binding_time=float(m.binding.time),
                evaluations=int(m.evaluations))
@@ -696,6 +699,7 @@ def write_summaries(store: Any, table: Any, spec: AtlasSpec) -> dict[str, Any]:
     summary = {
         'cells': int(table.num_rows), 'competent': int(comp.sum()),
         'errors': int(sum(s == 'error' for s in status)),
+        'unreachable': int(sum(s == 'unreachable' for s in status)),
         'best_lambda_max': float(lam[comp].max()) if comp.any() else 0.0,
         'median_lambda_max': float(np.median(lam[comp])) if comp.any() else 0.0,
         'goals': int(goals.num_rows), 'goals_reachable': int((glam > 0).sum()),

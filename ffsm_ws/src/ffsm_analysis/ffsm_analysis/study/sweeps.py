@@ -89,7 +89,8 @@ def evaluate_configuration(problem: Problem, index: int, q_r: np.ndarray,
     return ConfigurationRecord(
         index=int(index), q_r=q_r, ik_ok=True, ik_message=ik.message, q_ini=ik.q.copy(),
         competent=bool(m.competent), lambda_max=float(m.lambda_max),
-        binding=m.binding.kind_name, binding_index=int(m.binding.index),
+        binding='unreachable' if m.unreachable else m.binding.kind_name,
+        binding_index=int(m.binding.index),
         binding_time=float(m.binding.time), mlcc_tau_max=float(m.tau_max),
         mlcc_phi_b_max=float(m.phi_b_max), mlcc_evaluations=int(m.evaluations),
         curves=curves_of_tracker(tracker, payload, lambdas, singular))
