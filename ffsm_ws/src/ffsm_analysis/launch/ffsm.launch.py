@@ -7,16 +7,21 @@
         spacecraft_mass:=2000.0 spacecraft_inertia:="[1500.0, 1800.0, 1600.0]" \
         mount_xyz:="[0.8, 0.0, 0.5]" mount_rpy:="[0.0, 0.0, 0.0]"
     ros2 launch ffsm_analysis ffsm.launch.py scenario:=variant_base_inertia rviz:=true
+    ros2 launch ffsm_analysis ffsm.launch.py max_service_seconds:=1200 max_particles:=400
 
 Both nodes always get the same ``scenario``, ``robot_description`` (the URDF text, or the contents
 of ``robot_description_file``), ``end_effector_frame`` and spacecraft mount (``spacecraft_*``,
 ``mount_*``: empty = the node default, no spacecraft); ``playback_rate`` and ``record_bag`` are
 the planner's.  ``rviz:=true`` also starts ``rviz2`` (not a dependency of this package:
 ``ros-jazzy-rviz2``) with the shipped view ``rviz/ffsm.rviz`` (robot model from the planner's
-``robot_description``, TF, the analysis markers), its topics remapped to ``namespace``.
+``robot_description``, TF, the analysis markers), its topics remapped to ``namespace``.  The
+operator bounds (``max_*`` / ``min_*``, ``nodes/bounds.py``) are launch arguments too, for the
+analysis node (empty: its default).
 """
 
 from pathlib import Path
+
+from dataclasses import fields
 
 from ament_index_python.packages import get_package_share_directory
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -25,6 +30,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 import yaml
 
+from ffsm_analysis.nodes.bounds import RequestBounds
 from launch import LaunchDescription
 
 ARGUMENTS = [
@@ -44,6 +50,12 @@ ARGUMENTS = [
     ('mount_rpy', '', "roll, pitch, yaw [rad] of the arm's root link (URDF convention)"),
     ('rviz', 'false', 'true: start rviz2 with the shipped view (rviz/ffsm.rviz)'),
 ]
+# Operator bounds on request effort (nodes/bounds.py RequestBounds, docs/trust.md): one launch
+# argument each, empty = the node's default; given to the analysis node.
+BOUNDS = tuple(f.name for f in fields(RequestBounds))
+ARGUMENTS += [(name, '', f'analysis: operator bound {name} (empty: node default '
+                         f'{RequestBounds.__dataclass_fields__[name].default})')
+              for name in BOUNDS]
 MOUNT = ('spacecraft_mass', 'spacecraft_com', 'spacecraft_inertia', 'mount_xyz', 'mount_rpy')
 # Topics of the shipped RViz view (written for the default namespace ffsm).
 RVIZ_TOPICS = ('robot_description', 'markers')
@@ -85,6 +97,22 @@ def common_parameters(arg):
     return common
 
 
+def bound_parameters(arg):
+    """The operator bounds given as launch arguments (name -> int or float)."""
+    out = {}
+    for name in BOUNDS:
+        text = arg.get(name, '').strip()
+        if not text:
+            continue
+        integer = isinstance(RequestBounds.__dataclass_fields__[name].default, int)
+        try:
+            out[name] = int(text) if integer else float(text)
+        except ValueError as exc:
+            raise RuntimeError(f'{name}: expected {"an integer" if integer else "a number"}, '
+                               f'got {text!r}') from exc
+    return out
+
+
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     common = common_parameters(arg)
@@ -99,7 +127,8 @@ def _nodes(context):
         Node(package='ffsm_analysis', executable='analysis_node', name='analysis',
              namespace=arg['namespace'], parameters=[dict(
                  common, output_root=arg['output_root'],
-                 dask_scheduler_address=arg['dask_scheduler_address'])], output='screen',
+                 dask_scheduler_address=arg['dask_scheduler_address'],
+                 **bound_parameters(arg))], output='screen',
              additional_env={'PYTHONUNBUFFERED': '1'}, sigterm_timeout=SIGTERM_TIMEOUT_S),
         Node(package='ffsm_analysis', executable='planner_node', name='planner',
              namespace=arg['namespace'], parameters=[planner], output='screen',

@@ -98,13 +98,24 @@ class MinimumDuration:
 
     ``duration`` is None when even ``t_max`` is infeasible; ``binding`` then names what fails
     there (a duration-independent family, such as the base attitude, needs another path).
-    ``evaluations``: tracking runs used by the bisection.
+    ``evaluations``: tracking runs used by the bisection.  ``at_lower_bound``: the given
+    lower end ``t_min`` is itself feasible, so ``duration`` is that bound, not a minimum found
+    (a shorter timing may carry it too: lower ``t_min``); ``note`` says so for people.
     """
 
     lam: float
     duration: float | None
     evaluations: int
     binding: Any = None
+    at_lower_bound: bool = False
+
+    @property
+    def note(self) -> str:
+        """'' or why ``duration`` is not a minimum found by the bisection."""
+        if self.at_lower_bound:
+            return (f'the lower bound {self.duration:g} s is itself feasible: the minimum '
+                    'duration may be shorter (lower the bound to find it)')
+        return ''
 
 
 def minimum_duration(system: FreeFloatingManipulator, task: TrackingTask,
@@ -134,7 +145,7 @@ def minimum_duration(system: FreeFloatingManipulator, task: TrackingTask,
         return MinimumDuration(lam, None, runs, top.violation)
     lo = on_control_grid(t_min, dt)
     if run(lo).feasible:
-        return MinimumDuration(lam, lo, runs)
+        return MinimumDuration(lam, lo, runs, at_lower_bound=True)
     while hi - lo > dt * 1.5:                # lo infeasible, hi feasible, both on the grid
         mid = on_control_grid(0.5 * (lo + hi), dt)
         if mid in (lo, hi):

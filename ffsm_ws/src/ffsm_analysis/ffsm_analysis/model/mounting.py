@@ -46,6 +46,19 @@ PARAMETER_NAMES = {'mass': 'spacecraft_mass', 'com': 'spacecraft_com',
                    'inertia': 'spacecraft_inertia', 'mount_xyz': 'mount_xyz',
                    'mount_rpy': 'mount_rpy'}
 YAML_KEYS = ('mass', 'com', 'inertia', 'mount_xyz', 'mount_rpy', 'mount_rpy_deg')
+# Where an angle given in radians has a degree form (issue #35 F6: degrees taken as radians).
+DEGREE_ALTERNATIVE = {'--mount-rpy': '--mount-rpy-deg',
+                      'mount_rpy': 'a value in radians (degrees * pi / 180)'}
+
+
+def check_radians(values: Any, name: str, alternative: str,
+                  bound: float = 2.0 * math.pi) -> None:
+    """Refuse angles outside [-bound, bound] rad: degrees taken as radians (``alternative``)."""
+    arr = np.asarray(values, dtype=float)
+    bad = arr[np.isfinite(arr) & (np.abs(arr) > bound)]
+    if bad.size:
+        raise ModelError(f'{name}: {bad[0]:g} rad is outside [-{bound / math.pi:g} pi, '
+                         f'{bound / math.pi:g} pi]; in degrees? use {alternative}')
 
 
 def _numbers(value: Any, sizes: tuple[int, ...], name: str) -> np.ndarray:
@@ -117,6 +130,10 @@ class SpacecraftSpec:
         mat = inertia_from_values(inertia, nm['inertia'])
         vec = {k: tuple(float(v) for v in _numbers(val, (3,), nm[k]))
                for k, val in (('com', com), ('mount_xyz', mount_xyz), ('mount_rpy', mount_rpy))}
+        rpy_name = nm['mount_rpy']
+        check_radians(vec['mount_rpy'], rpy_name, DEGREE_ALTERNATIVE.get(
+            rpy_name, 'an angle within +-360 deg' if rpy_name.endswith(('_deg', '-deg'))
+            else rpy_name + '_deg'))
         return cls(m, tuple(float(v) for v in mat.ravel()), vec['com'], vec['mount_xyz'],
                    vec['mount_rpy'])
 
@@ -558,8 +575,11 @@ def main(argv: list[str] | None = None) -> int:
                     help='spacecraft CoM in its frame [m] (default 0 0 0)')
     ap.add_argument('--mount-xyz', type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar='X',
                     help="position of the arm's root link frame in the spacecraft frame [m]")
-    ap.add_argument('--mount-rpy', type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar='A',
-                    help='its roll, pitch, yaw [rad], URDF convention R = Rz Ry Rx')
+    rpy = ap.add_mutually_exclusive_group()
+    rpy.add_argument('--mount-rpy', type=float, nargs=3, default=None, metavar='A',
+                     help='its roll, pitch, yaw [rad], URDF convention R = Rz Ry Rx')
+    rpy.add_argument('--mount-rpy-deg', type=float, nargs=3, default=None, metavar='A',
+                     help='the same in degrees')
     ap.add_argument('--ee-frame', default='', help='end-effector frame (default: the tip link '
                     'when the chain has exactly one)')
     ap.add_argument('--name', default='', help='scenario name (default <robot>_mounted)')
@@ -567,9 +587,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     names = {'mass': '--mass', 'com': '--com', 'inertia': '--inertia',
              'mount_xyz': '--mount-xyz', 'mount_rpy': '--mount-rpy'}
+    mount_rpy = args.mount_rpy or [0.0, 0.0, 0.0]
+    if args.mount_rpy_deg is not None:
+        names['mount_rpy'], mount_rpy = '--mount-rpy-deg', list(np.radians(args.mount_rpy_deg))
     try:
         spec = SpacecraftSpec.validated(args.mass, args.inertia, args.com, args.mount_xyz,
-                                        args.mount_rpy, names)
+                                        mount_rpy, names)
         text = read_robot_file(args.arm, 'arm')
         mounted = mount_urdf(text, spec, Path(args.arm).name)
         robot = _parse(text, 'arm').get('name') or Path(args.arm).name.split('.')[0]

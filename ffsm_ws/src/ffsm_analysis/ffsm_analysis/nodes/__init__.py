@@ -161,6 +161,39 @@ def watch_graph(node: Any) -> Any:
     return node.graph_watch
 
 
+# Launch arguments that are not node parameters, and the parameter they become.
+LAUNCH_ONLY = {'robot_description_file': 'robot_description (the launch argument '
+                                         'robot_description_file:=PATH reads the file into it)'}
+
+
+def undeclared_overrides(overrides: Any, declared: Any) -> list[str]:
+    """One line per override that names no declared parameter, with the closest declared name.
+
+    ``overrides``: the names given on the command line / in launch parameters; ``declared``:
+    the node's parameter names.  A typo or a launch argument given to the node (``-p
+    robot_description_file:=...``) used to be ignored without a word (issue #35, F11).
+    """
+    import difflib
+
+    known = sorted(str(d) for d in declared)
+    out = []
+    for name in sorted(set(map(str, overrides)) - set(known)):
+        hint = LAUNCH_ONLY.get(name) or next(iter(difflib.get_close_matches(name, known, 1,
+                                                                            0.6)), '')
+        out.append(f'parameter {name!r} is not a parameter of this node and is ignored'
+                   + (f'; did you mean {hint}?' if hint else f' (known: {", ".join(known)})'))
+    return out
+
+
+def report_undeclared_overrides(node: Any) -> list[str]:
+    """Log an error per undeclared parameter override of ``node`` (after its declarations)."""
+    lines = undeclared_overrides(getattr(node, '_parameter_overrides', {}) or {},
+                                 node._parameters)
+    for line in lines:
+        node.get_logger().error(line)
+    return lines
+
+
 def freeze_parameters(node: Any, live: dict[str, Callable[[Any], str]]) -> None:
     """Make every parameter of ``node`` read-only except ``live`` ones (issue #25, N5).
 
@@ -172,6 +205,7 @@ def freeze_parameters(node: Any, live: dict[str, Callable[[Any], str]]) -> None:
     """
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
+    report_undeclared_overrides(node)
     for name, param in node._parameters.items():
         if name in live:            # use_sim_time too: a peer could stop the clock (#31)
             continue

@@ -411,6 +411,8 @@ class AnalysisNode(Node):
         if shortest is not None:
             response.minimum_duration = float(shortest.duration or 0.0)
             response.minimum_duration_runs = int(shortest.evaluations)
+            if shortest.note:                  # the given lower end is itself feasible
+                response.warnings.append(f'minimum_duration: {shortest.note}')
             if shortest.binding is not None:
                 response.minimum_duration_binding = cm.binding_to_msg(
                     shortest.binding, sc.system.joint_names)
@@ -458,6 +460,8 @@ class AnalysisNode(Node):
             response.check.first_violation = cm.binding_to_msg(res.violation, names)
         if shortest is not None:
             response.uniform_duration = float(shortest.duration or 0.0)
+            if shortest.note:
+                response.check.warnings.append(f'uniform_duration: {shortest.note}')
             if shortest.binding is not None:
                 response.uniform_binding = cm.binding_to_msg(shortest.binding, names)
         response.error_code = response.NONE

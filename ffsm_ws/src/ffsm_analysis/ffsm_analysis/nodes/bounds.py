@@ -40,7 +40,8 @@ def capacity_runs(initial_step: float, max_refinements: int, lambda_upper: float
     """
     coarse = math.ceil(lambda_upper / initial_step) + 1
     return (search_runs(initial_step, max_refinements, lambda_upper) + coarse
-            + 2 * max_refinements * (families + 1) + 1)
+            + 2 * max_refinements * (families + 1) + 1
+            + families)                 # a complete run above each limit (singularity check)
 
 
 class BoundError(ValueError):

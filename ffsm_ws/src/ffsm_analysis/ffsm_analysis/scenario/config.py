@@ -37,7 +37,7 @@ from ffsm_analysis.model.mounting import (
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.model.poses import displaced, pose_from_vector
 from ffsm_analysis.motion.attitude_control import BaseControl
-from ffsm_analysis.motion.constraints import ConstraintLimits
+from ffsm_analysis.motion.constraints import ConstraintLimits, LimitsError, registered_families
 from ffsm_analysis.motion.ik import IkSettings
 from ffsm_analysis.motion.tracking import TrackingTask
 from ffsm_analysis.motion.tracking_modes import as_mode
@@ -159,6 +159,70 @@ def parse_limits(section: dict, n: int, system: FreeFloatingManipulator | None =
         'tau_max': np.full(n, 500.0)}
 
     return ConstraintLimits.from_yaml(section, n, lim).validated(n)
+
+
+PAPER_MODEL = 'paper_7dof.yaml'     # the paper's arm (Section 5): its limits are the defaults
+
+
+def _given(section: dict, name: str) -> str:
+    """The key of ``section`` that sets limit field ``name`` ('' if none)."""
+    return next((k for k in (name, name + '_deg', name + '_deg_s') if k in section), '')
+
+
+def limit_warnings(section: dict, paper_robot: bool, shipped: tuple[str, ...] = ()
+                   ) -> list[str]:
+    """What a ``limits`` section leaves to a default it should say (issue #35, F4, F17).
+
+    Off the paper's robot, every field that falls back to the paper's value (base attitude
+    5 deg, the Eq. 21 tolerances) is named, and so are the keys ``shipped`` (set by a shipped
+    scenario for its own robot, kept for a ``robot_description``); so is a torque range set on
+    one side only.
+    """
+    out = []
+    if not paper_robot:
+        paper = [f for c in registered_families() for f in c.fields
+                 if f.default and f.shape in ('joints', 'xyz') and not _given(section, f.name)]
+        if shipped:
+            out.append(f'limits: {list(shipped)} come from a shipped scenario written for its '
+                       'own robot, not this robot_description: set them in your scenario file')
+        if paper:
+            out.append('limits: the paper\'s defaults apply to ' + ', '.join(
+                f'{f.name} ({f.default:g}{" deg" if f.angle else ""})' for f in paper)
+                + ': set them for this robot in the scenario\'s limits (issue #35)')
+    for lo, hi in (('tau_min', 'tau_max'), ('q_min', 'q_max')):
+        one = [k for k in (lo, hi) if _given(section, k)]
+        if len(one) == 1:
+            other = hi if one[0] == lo else lo
+            out.append(f'limits: {one[0]} is set without {other}, which stays at the '
+                       f'model\'s value: the range may be asymmetric (set {other} too)')
+    return out
+
+
+def _shipped_keys(cfg: dict, section: dict, robot_description: str) -> tuple[str, ...]:
+    """Limit keys a shipped scenario file sets, when a robot_description replaces its robot."""
+    if not robot_description.strip():
+        return ()
+    origins = cfg.get('_limit_origins', {})
+    return tuple(k for k in section if is_shipped_scenario(origins.get(k, cfg['_path'])))
+
+
+def check_angle_units(section: dict, where: str = 'limits') -> None:
+    """Refuse radian values that are surely degrees (issue #35, F6), naming the _deg key.
+
+    Joint angles outside [-2 pi, 2 pi]; angle limits and tolerances (positive bounds such as
+    ``base_attitude_max``) outside [0, pi].  Infinite values (unbounded) pass.
+    """
+    for c in registered_families():
+        for f in c.fields:
+            if not f.angle or f.check == 'rate' or f.name not in section:
+                continue
+            v = np.asarray(section[f.name] if section[f.name] is not None else [], dtype=float)
+            bound = 2.0 * math.pi if f.check == 'bound' else math.pi
+            bad = v[np.isfinite(v) & (np.abs(v) > bound)]
+            if bad.size:
+                raise LimitsError(
+                    f'{where}.{f.name}: {bad[0]:g} rad is outside [{"-2 pi" if bound > 4 else "0"}'
+                    f', {bound / math.pi:g} pi]; in degrees? use {f.name}_deg')
 
 
 def base_control_of(task: dict) -> BaseControl:
@@ -585,6 +649,11 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
             notes.append(f"limits: the shipped scenario {name!r} sets {shipped} for its own "
                          'robot; robot_description takes its joint limits from its URDF (your '
                          'own scenario file or the request may override them)')
+    check_angle_units(limits_section)
+    for key, v in (cfg.get('named_configurations') or {}).items():
+        if np.any(np.abs(np.asarray(v, dtype=float)) > 2.0 * math.pi):
+            raise LimitsError(f'named_configurations.{key}: outside [-2 pi, 2 pi] rad; in '
+                              'degrees? use named_configurations_deg')
     _check_joint_counts(cfg, limits_section, system, name,
                         'robot_description' if robot_description.strip()
                         else f'the model ({Path(built.model_file).name})')
@@ -604,7 +673,11 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         task_defaults=dict(cfg.get('task', {})), named_configurations=named,
         ik=IkSettings.from_dict(cfg.get('ik')), pso=dict(cfg.get('pso', {})), notes=notes,
         model_file=built.model_file, limit_sources=limit_sources(limits_section, system),
-        warnings=built.warnings, urdf_text=built.urdf_text)
+        warnings=built.warnings + limit_warnings(
+            limits_section, Path(built.model_file).name == PAPER_MODEL
+            and not robot_description.strip(), _shipped_keys(cfg, limits_section,
+                                                             robot_description)),
+        urdf_text=built.urdf_text)
     attach_geometry(sc, cfg.get('geometry'), Path(cfg['_path']).parent, spacecraft_body)
     return sc
 
