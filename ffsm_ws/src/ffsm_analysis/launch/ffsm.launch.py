@@ -19,9 +19,8 @@ operator bounds (``max_*`` / ``min_*``, ``nodes/bounds.py``) are launch argument
 analysis node (empty: its default).
 """
 
-from pathlib import Path
-
 from dataclasses import fields
+from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
