@@ -382,3 +382,23 @@ def test_end_effector_override_moves_the_payload_to_the_new_last_link():
     assert any("names 'link6', which this model cannot use" in n for n in sc.notes)
     with pytest.raises(ValueError, match='payload.frame'):
         sc.system.payload_in_last_link(sc.payload, 'link6')
+
+
+def test_describe_shows_the_payload_at_lambda_one_in_both_frames(variant):
+    """Issue #35 F16: CoM and inertia of the payload; inertial values by Pinocchio's own
+    transform of the spatial inertia (second formulation), the last-link ones from the YAML."""
+    s = describe_robot(variant, configuration='B')
+    cfg = yaml.safe_load((CONFIG / 'paper.yaml').read_text())['payload']
+    p = variant.payload
+    np.testing.assert_allclose(s.payload_com_last_link, p.com, atol=0)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(s.payload_inertia_last_link)),
+                               np.sort(np.asarray(cfg['principal_inertia'], dtype=float)
+                                       * p.c_of(1.0)), rtol=1e-12)
+    sysm = variant.system
+    data = sysm.model.createData()
+    pin.forwardKinematics(sysm.model, data, sysm.configuration(s.q, s.base_pose))
+    world = data.oMi[sysm.last_joint].act(p.inertia_of(1.0))
+    np.testing.assert_allclose(s.payload_com_inertial, world.lever, atol=1e-9)
+    np.testing.assert_allclose(s.payload_inertia_inertial, world.inertia, rtol=1e-9, atol=1e-6)
+    assert s.payload_mass == pytest.approx(p.mass_of(1.0))
+

@@ -128,3 +128,10 @@ def test_operator_bounds_are_launch_arguments():
         'max_particles': 400, 'max_service_seconds': 1200.0}
     with pytest.raises(RuntimeError, match='max_particles: expected an integer'):
         mod.bound_parameters({'max_particles': '4.5'})
+
+
+def test_a_moved_module_names_where_it_went():
+    with pytest.raises(ModuleNotFoundError, match="moved to 'ffsm_analysis.scenario.config'"):
+        import ffsm_analysis.config  # noqa: F401
+    changelog = (PKG.parents[2] / 'CHANGELOG.md').read_text()
+    assert '`ffsm_analysis.config` | `ffsm_analysis.scenario.config`' in changelog

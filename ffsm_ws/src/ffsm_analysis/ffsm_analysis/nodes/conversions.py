@@ -341,6 +341,13 @@ def describe_to_response(s: Any, response: Any) -> Any:
     response.base_mass, response.arm_mass = _f(s.base_mass), _f(s.arm_mass)
     response.payload_mass = _f(s.payload_mass)
     response.payload_frame, response.last_link_frame = s.payload_frame, s.last_link_frame
+    if hasattr(response, 'payload_com_inertial'):     # DescribeRobot.srv fields of issue #35
+        response.payload_com_last_link = [float(v) for v in s.payload_com_last_link]
+        response.payload_inertia_last_link = [float(v) for v in
+                                              np.ravel(s.payload_inertia_last_link)]
+        response.payload_com_inertial = [float(v) for v in s.payload_com_inertial]
+        response.payload_inertia_inertial = [float(v) for v in
+                                             np.ravel(s.payload_inertia_inertial)]
     response.end_effector_frame = s.end_effector_frame
     response.q = _fl(s.q)
     response.configuration = s.configuration

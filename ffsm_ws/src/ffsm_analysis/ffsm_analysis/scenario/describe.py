@@ -59,6 +59,12 @@ class RobotSummary:
     euler_convention: str = EULER_CONVENTION
     warnings: list[str] = field(default_factory=list)
     geometry: GeometrySummary | None = None
+    # The nominal payload (lambda = 1, issue #35 F16): CoM (m) and inertia about the CoM
+    # (kg m^2, 3x3) in the last link's frame Sigma_n, and in the inertial frame at ``q``.
+    payload_com_last_link: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    payload_inertia_last_link: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    payload_com_inertial: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    payload_inertia_inertial: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
 
 
 @dataclass
@@ -123,6 +129,16 @@ def _check_q(q: np.ndarray, scenario: Scenario, field_name: str) -> np.ndarray:
     return q
 
 
+def _payload_at_one(summary: RobotSummary, scenario: Scenario, last_link: pin.SE3) -> None:
+    """The payload's CoM and inertia at lambda = 1 in Sigma_n and, by ``last_link``, inertial."""
+    p = scenario.payload
+    com, inertia = np.asarray(p.com, dtype=float), p.inertia_matrix_of(1.0)
+    summary.payload_com_last_link, summary.payload_inertia_last_link = com.copy(), inertia
+    summary.payload_com_inertial = last_link.act(com)
+    rot = last_link.rotation
+    summary.payload_inertia_inertial = rot @ inertia @ rot.T
+
+
 def describe_robot(scenario: Scenario, q: np.ndarray | None = None,
                    base_pose: pin.SE3 | None = None, configuration: str = '') -> RobotSummary:
     """Summary of ``scenario``'s robot and the end-effector pose of a configuration.
@@ -174,6 +190,7 @@ def describe_robot(scenario: Scenario, q: np.ndarray | None = None,
         last_link_frame=sysm.last_link_frame, end_effector_frame=sysm.ee_frame_name,
         q=q_used, configuration=name, base_pose=base, ee_pose=ee,
         ee_pose_vector=vector_from_pose(ee))
+    _payload_at_one(summary, scenario, data.oMi[sysm.last_joint])
     if not sysm.geometry_error:
         summary.geometry = geometry_summary(scenario, sysm.configuration(q_used, base))
     summary.warnings = warnings(scenario, summary)
