@@ -144,7 +144,10 @@ def test_mlcc_feasibility_and_ik_agree_with_the_core(ros, core):
                                                 coefficients=linear), 'tool0')
     expect = evaluate_capacity(TrajectoryTracker(sysm, task, core.limits), payload, core.search)
     assert res.lambda_max == expect.lambda_max and res.payload_frame == 'tool0'
-    assert list(res.warnings) == []                              # nothing about the model
+    # Nothing about the model; the paper's attitude limit and tolerances (paper.yaml, shipped
+    # for the paper's arm) are said, not applied silently (issue #35, F4).
+    assert [w for w in res.warnings if 'shipped scenario' not in w] == []
+    assert any('base_attitude_max_deg' in w for w in res.warnings)
     assert [c.kind_name for c in res.family_limits] == [c.name for c in expect.family_limits]
     assert res.binding.kind == int(expect.binding.kind)
     assert res.min_singular_value == pytest.approx(expect.singularity.min_singular_value,
@@ -189,4 +192,5 @@ def test_optimization_and_sweep_on_the_mounted_arm(ros, core):
     out = run_action(ros, AnalyzeCapacity, f'/{NS}/analyze_capacity', sweep,
                      timeout=300).result
     assert out.error_code == 0, out.error_msg
-    assert out.configurations_done == 2 and list(out.warnings) == []
+    assert out.configurations_done == 2
+    assert [w for w in out.warnings if 'shipped scenario' not in w] == []     # issue #35, F4
