@@ -22,12 +22,14 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from ffsm_analysis.model.errors import InputError
+
 BASE_JOINT = 'base'
 EE_FRAME = 'ee'
 EE_LINK = 'ee_link'       # Sigma_E's link in the URDF of a DH description
 
 
-class ModelError(ValueError):
+class ModelError(InputError):
     """Invalid robot description; the message names the offending field."""
 
 

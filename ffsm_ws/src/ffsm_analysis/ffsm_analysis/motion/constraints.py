@@ -26,6 +26,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ffsm_analysis.model.errors import InputError
+
 AXIS_NAMES = ('alpha_b (z)', 'beta_b (y)', 'gamma_b (x)')
 EE_ERROR_NAMES = ('position', 'orientation')
 WHEEL_AXIS_NAMES = ('x_b', 'y_b', 'z_b')      # base-frame axes of the wheel (CMG) array
@@ -47,7 +49,7 @@ class ConstraintKind(IntEnum):
     CLEARANCE = 10
 
 
-class LimitsError(ValueError):
+class LimitsError(InputError):
     """Invalid limits; the message names the field."""
 
 

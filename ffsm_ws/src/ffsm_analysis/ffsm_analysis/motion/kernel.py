@@ -27,6 +27,7 @@ from types import ModuleType
 
 import numpy as np
 
+from ffsm_analysis.model.errors import FfsmError
 from ffsm_analysis.motion.backend import Backend, RunData, RunRecord, RunSource, RunSpec
 from ffsm_analysis.motion.constraints import (
     Constraint,
@@ -41,7 +42,7 @@ _LOG = logging.getLogger('ffsm_analysis.motion.kernel')
 MODES = ('auto', 'python', 'compiled')
 
 
-class KernelUnavailable(RuntimeError):
+class KernelUnavailable(FfsmError, RuntimeError):
     """``FFSM_KERNEL=compiled`` but the extension cannot be loaded."""
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ffsm_analysis.model.errors import InputError
 from ffsm_analysis.model.free_floating import FreeFloatingManipulator
 from ffsm_analysis.model.payload import composite_body
 
@@ -27,7 +28,7 @@ STEP_TOLERANCE = 1e-6
 LIMIT_SLACK = 1e-9          # rad (or m) beyond a joint limit still taken as on it
 
 
-class MotionRejected(ValueError):
+class MotionRejected(InputError):
     """A received motion is not one this model can perform; the message says where and why."""
 
 

@@ -31,10 +31,12 @@ from typing import ClassVar
 import numpy as np
 from scipy.linalg import cho_factor, null_space
 
+from ffsm_analysis.model.errors import InputError
+
 SCHEMES = ('min_norm', 'base_reaction', 'kinetic_energy', 'joint_rate')
 
 
-class RedundancyError(ValueError):
+class RedundancyError(InputError):
     """Invalid redundancy-resolution settings; the message names the field."""
 
 

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
+from ffsm_analysis.model.errors import Canceled
 from ffsm_analysis.model.free_floating import LWA, FreeFloatingManipulator
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.motion import kernel
@@ -71,7 +72,7 @@ __all__ = ['AXIS_NAMES', 'RunCanceled', 'TrackingMode', 'TrackingResult', 'Track
            'TrajectoryTracker', 'Violation']
 
 
-class RunCanceled(Exception):
+class RunCanceled(Canceled):
     """A run stopped because its ``cancel()`` callback returned True (deadline, cancel, stop)."""
 
 

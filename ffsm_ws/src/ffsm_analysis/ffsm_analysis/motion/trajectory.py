@@ -19,12 +19,13 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicHermiteSpline
 
+from ffsm_analysis.model.errors import InputError
 from ffsm_analysis.model.poses import pose_text
 
 MAX_SAMPLES = 100_000     # bounds the per-sample arrays of a run and its run time
 
 
-class TaskError(ValueError):
+class TaskError(InputError):
     """Invalid task definition; the message names the field."""
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from ffsm_analysis.model.errors import FfsmError
+
 MAX_MESSAGE = 400          # characters of an error message that leave the node (issue #25, N6)
 GRACE_S = 3.0
 # From the first SIGINT/SIGTERM on, the process ends within this many seconds whatever its
@@ -94,7 +96,7 @@ class Deadline:
                     f'{self.parameter}); the prediction was within it, the machine was slower')
         return 'canceled'
 
-class ConfigurationError(RuntimeError):
+class ConfigurationError(FfsmError, RuntimeError):
     """The operator's node configuration (parameters, scenario, model) cannot be used.
 
     :func:`spin` reports it as one line and exits with status 1 (no traceback).

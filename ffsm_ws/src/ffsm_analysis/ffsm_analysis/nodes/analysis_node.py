@@ -53,6 +53,7 @@ from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_cap
 from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
 from ffsm_analysis.capacity.mlcc import check_feasibility
 from ffsm_analysis.capacity.time_optimal import time_optimal_timing
+from ffsm_analysis.model.errors import category_of
 from ffsm_analysis.model.geometry import GeometryError, Shape
 from ffsm_analysis.model.mounting import SpacecraftSpec
 from ffsm_analysis.motion.ik import solve_initial_configuration
@@ -186,15 +187,17 @@ def load_node_scenario(node: Node, source: ScenarioSource) -> Any:
         raise ConfigurationError(f'{node.get_fully_qualified_name()}: {exc}') from exc
 
 
+ERROR_CODES = {'invalid': MlccResult.INVALID_REQUEST, 'ik_failed': MlccResult.IK_FAILED,
+               'canceled': MlccResult.CANCELED, 'internal': MlccResult.INTERNAL_ERROR}
+
+
 def error_kind(exc: BaseException) -> int:
-    """Error code for an exception raised while serving a request."""
-    if isinstance(exc, cv.IkFailed):
-        return MlccResult.IK_FAILED
-    if isinstance(exc, RunCanceled):
-        return MlccResult.CANCELED
-    if isinstance(exc, ValueError | KeyError):
-        return MlccResult.INVALID_REQUEST
-    return MlccResult.INTERNAL_ERROR
+    """Error code for an exception raised while serving a request (the one mapping).
+
+    By the exception's category (:func:`~ffsm_analysis.model.errors.category_of`: an
+    ``FfsmError``'s own, other ValueError/KeyError are invalid input, the rest internal).
+    """
+    return ERROR_CODES[category_of(exc)]
 
 
 class AnalysisNode(Node):

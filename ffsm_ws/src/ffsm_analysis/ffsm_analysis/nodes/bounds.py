@@ -13,6 +13,8 @@ import math
 import os
 from typing import Any
 
+from ffsm_analysis.model.errors import InputError
+
 # Predicted cost of one tracking sample (s) per path, for the effort budget (issue #25, N3).
 # Measured on an idle 2-core AMD EPYC (README "Benchmarks"): compiled kernel 3.6-4.0 us, Python
 # loop 20-25 us, Python loop with a null-space redundancy scheme 60-90 us; the model takes about
@@ -43,7 +45,7 @@ def capacity_runs(initial_step: float, max_refinements: int, lambda_upper: float
             + 2 * max_refinements * (families + 1) + 1)
 
 
-class BoundError(ValueError):
+class BoundError(InputError):
     """A request asks for more than the operator allows; the message names field and bound."""
 
 

@@ -10,7 +10,7 @@ error is a ``RequestError`` whose message names the offending field.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Inertia, Pose, Quaternion, Transform, Twist
@@ -24,6 +24,7 @@ from trajectory_msgs.msg import (
 )
 
 from ffsm_analysis.capacity.mlcc import MlccResult as CoreMlcc
+from ffsm_analysis.model.errors import FfsmError, InputError
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.motion.constraints import ConstraintKind, ConstraintLimits, index_name
 from ffsm_analysis.motion.tracking import TrackingResult, TrackingTask
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
     from ffsm_analysis.study.sweeps import SweepResult
 
 
-class RequestError(ValueError):
+class RequestError(InputError):
     """A request field is invalid; the message names it."""
 
 
@@ -62,8 +63,10 @@ UNBOUNDED = RequestBounds(max_particles=2**32, max_generations=2**32, max_worker
                           max_job_seconds=1e300)
 
 
-class IkFailed(RuntimeError):
+class IkFailed(FfsmError, RuntimeError):
     """The initial configuration could not be solved by IK."""
+
+    category: ClassVar[str] = 'ik_failed'
 
 
 # --- scalars and poses -------------------------------------------------------------------------
@@ -234,7 +237,7 @@ def inertia_to_msg(mass: float, com: np.ndarray, inertia: np.ndarray) -> Inertia
     return out
 
 
-class NonFiniteResult(RuntimeError):
+class NonFiniteResult(FfsmError, RuntimeError):
     """A result quantity is NaN or infinite: reported as an error, never as 0 (issue #25)."""
 
 

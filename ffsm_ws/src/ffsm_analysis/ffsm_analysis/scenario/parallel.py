@@ -33,6 +33,8 @@ import threading
 import time
 from typing import Any
 
+from ffsm_analysis.model.errors import Canceled, FfsmError
+
 START_METHODS = ('spawn', 'forkserver', 'fork')
 
 
@@ -108,7 +110,7 @@ def warm_scenario(scenario: Any) -> None:
         cached_scenario(scenario)
 
 
-class EvaluationCanceled(Exception):
+class EvaluationCanceled(Canceled):
     """``Executor.map`` stopped because its ``cancel()`` callback returned True."""
 
 
@@ -231,7 +233,7 @@ class SerialExecutor(Executor):
             yield i, y
 
 
-class WorkersLost(RuntimeError):
+class WorkersLost(FfsmError, RuntimeError):
     """Workers kept dying or freezing: ``MAX_RESTARTS`` fresh pools could not finish a map."""
 
 

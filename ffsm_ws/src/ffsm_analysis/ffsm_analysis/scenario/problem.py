@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffsm_analysis.capacity.mlcc import SearchSettings
+from ffsm_analysis.model.errors import InputError
 from ffsm_analysis.model.payload import Payload
 from ffsm_analysis.model.poses import pose_from_vector
 from ffsm_analysis.motion.attitude_control import BaseControl
@@ -46,7 +47,7 @@ _CORE_TYPES = {'payload': Payload, 'limits': ConstraintLimits, 'search': SearchS
                'ik': IkSettings}
 
 
-class ProblemError(ValueError):
+class ProblemError(InputError):
     """A problem field is invalid; the message names it."""
 
 

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ffsm_analysis.model.errors import InputError
 from ffsm_analysis.model.poses import displaced, pose_from_vector
 from ffsm_analysis.motion.constraints import ConstraintKind
 from ffsm_analysis.scenario.parallel import (
@@ -56,7 +57,7 @@ MANIFEST = 'atlas.json'
 CELLS = 'cells'
 
 
-class AtlasError(ValueError):
+class AtlasError(InputError):
     """A bad atlas spec or store; the message names the field."""
 
 

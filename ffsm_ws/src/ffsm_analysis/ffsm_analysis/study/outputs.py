@@ -24,11 +24,13 @@ import re
 import shutil
 import tempfile
 
+from ffsm_analysis.model.errors import InputError
+
 _SEGMENT = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$')
 MAX_DEPTH = 4
 
 
-class OutputPathError(ValueError):
+class OutputPathError(InputError):
     """An output folder is refused; the message names the field and the reason."""
 
 
