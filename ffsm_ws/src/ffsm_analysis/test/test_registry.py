@@ -15,9 +15,12 @@ checks that every shipped family has its msg constant); nothing else.
 
 from dataclasses import replace
 import math
+from pathlib import Path
 
+from builtin_interfaces.msg import Duration
 import numpy as np
 import pytest
+import yaml
 
 from ffsm_analysis.capacity.mlcc import check_feasibility, evaluate_mlcc
 from ffsm_analysis.motion import kernel
@@ -32,13 +35,26 @@ from ffsm_analysis.motion.constraints import (
     registered_families,
     unregister_family,
 )
+from ffsm_analysis.motion.redundancy import (
+    SCHEMES,
+    BaseReaction,
+    register_scheme,
+    registered_schemes,
+    unregister_scheme,
+)
 from ffsm_analysis.motion.tracking import TrajectoryTracker
 from ffsm_analysis.motion.tracking_modes import PoseTracking, register_mode, unregister_mode
 from ffsm_analysis.motion.trajectory import TaskError
 from ffsm_analysis.nodes import constraint_msgs as cm
+from ffsm_analysis.nodes import requests as rq
+from ffsm_analysis.nodes.conversions import RequestError
 from ffsm_analysis.scenario.config import load_scenario, parse_limits
+from ffsm_analysis.scenario.problem import Problem, ProblemError, TaskSpec
+from ffsm_msgs.action import AnalyzeCapacity
 from ffsm_msgs.msg import ConstraintLimits as LimitsMsg
 from ffsm_msgs.msg import FamilyLimit
+
+PKG_CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
 pytestmark = pytest.mark.usefixtures('python_loop')   # the family runs on the Python loop anyway
 
@@ -231,3 +247,81 @@ def test_a_new_tracking_mode_is_one_class_and_its_registration(sc):
     with pytest.raises(TaskError, match=r'task.tracking_mode: unknown mode 201'):
         TrajectoryTracker(sc.system, replace(sc.task(sc.configuration('B')), mode=201),
                           sc.limits)
+
+
+# --- issue #33: a registered mode and scheme pass every front door -----------------------------
+class RecordedBaseReaction(BaseReaction):
+    """A test-only scheme: ``base_reaction``'s null-space term under its own name."""
+
+    name = 'test_base_reaction'
+
+
+@pytest.fixture
+def extras():
+    """Mode 201 and scheme ``test_base_reaction``, registered for one test."""
+    register_mode(201, RecordedPose)
+    register_scheme(RecordedBaseReaction)
+    try:
+        yield
+    finally:
+        unregister_mode(201)
+        unregister_scheme('test_base_reaction')
+
+
+def _runs_like_mode_1_with_base_reaction(sc, task):
+    tr = TrajectoryTracker(sc.system, task, sc.limits)
+    assert isinstance(tr.rows, RecordedPose) and isinstance(tr.redundancy, RecordedBaseReaction)
+    ref = TrajectoryTracker(sc.system, replace(task, mode=1, redundancy='base_reaction'),
+                            sc.limits)
+    a, b = tr.simulate(sc.payload, 0.1), ref.simulate(sc.payload, 0.1)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
+
+
+def _task_msg(mode, scheme):
+    goal = AnalyzeCapacity.Goal()
+    goal.task.tracking_mode, goal.task.redundancy_resolution = mode, scheme
+    goal.task.named_configuration = 'B'
+    goal.task.control_period = Duration(sec=2)
+    return goal
+
+
+def test_a_registered_mode_and_scheme_pass_the_request_layer(sc, extras):
+    """TaskDefinition (uint8 tracking_mode, string scheme) -> task and Problem, as for mode 1."""
+    goal = _task_msg(201, 'test_base_reaction')
+    task, _, _ = rq.service_task(goal, sc)
+    assert (int(task.mode), task.redundancy) == (201, 'test_base_reaction')
+    _runs_like_mode_1_with_base_reaction(sc, task)
+    goal.task.named_configuration = ''              # an optimization searches q_ini itself
+    problem = rq.job_problem(goal, 'variant_base_inertia', sc)
+    assert (int(problem.task.mode), problem.task.redundancy) == (201, 'test_base_reaction')
+    assert isinstance(problem.tracker(sc.configuration('B')).rows, RecordedPose)
+
+
+def test_a_registered_mode_and_scheme_pass_the_problem_and_the_yaml(sc, extras, tmp_path):
+    problem = Problem('variant_base_inertia',
+                      TaskSpec(mode=201, redundancy='test_base_reaction', dt=2.0)).validate()
+    assert int(problem.task.mode) == 201
+    _runs_like_mode_1_with_base_reaction(sc, problem.task_of(sc.configuration('B')))
+    path = tmp_path / 'extra.yaml'
+    path.write_text(yaml.safe_dump({
+        'inherit': str(PKG_CONFIG / 'variant_base_inertia.yaml'),
+        'task': {'tracking_mode': 201, 'redundancy_resolution': 'test_base_reaction',
+                 'control_period': 2.0}}))
+    own = load_scenario(path)
+    task = own.task(own.configuration('B'))
+    assert (int(task.mode), task.redundancy) == (201, 'test_base_reaction')
+    _runs_like_mode_1_with_base_reaction(own, task)
+
+
+def test_unregistered_modes_and_schemes_are_refused_at_every_door(sc):
+    with pytest.raises(ProblemError, match='task.mode: unknown tracking mode 201'):
+        TaskSpec(mode=201)
+    with pytest.raises(RequestError, match='task.tracking_mode: unknown mode 201'):
+        rq.service_task(_task_msg(201, ''), sc)
+    with pytest.raises(RequestError, match="unknown scheme 'test_base_reaction'"):
+        rq.service_task(_task_msg(1, 'test_base_reaction'), sc)
+    with pytest.raises(ValueError, match='taken'):
+        register_scheme(BaseReaction)
+    with pytest.raises(ValueError, match='not a registered extra scheme'):
+        unregister_scheme('min_norm')
+    assert registered_schemes() == SCHEMES

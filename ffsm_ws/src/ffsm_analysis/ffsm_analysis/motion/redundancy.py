@@ -20,6 +20,12 @@ quadratic ones ``|C qdot|^2`` (gradient projection solved in closed form at each
   quantity Eq. 19 bounds (an infinity norm, so not of the quadratic form; solved exactly).
 
 With no redundancy (rank A = n) every scheme is the minimum-norm solution.
+
+A new scheme is one class with a ``name`` and ``resolve`` (a :class:`NullSpaceObjective`
+subclass takes ``gain`` and ``qdot_max``) and :func:`register_scheme`: it is then a valid
+``task.redundancy_resolution`` (YAML), ``TaskSpec.redundancy`` and
+``TaskDefinition.redundancy_resolution`` (requests); the kernel's decision sends it to the
+Python loop.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from scipy.linalg import cho_factor, null_space
 
 from ffsm_analysis.model.errors import InputError
 
-SCHEMES = ('min_norm', 'base_reaction', 'kinetic_energy', 'joint_rate')
+SCHEMES = ('min_norm', 'base_reaction', 'kinetic_energy', 'joint_rate')    # the shipped ones
 
 
 class RedundancyError(InputError):
@@ -154,15 +160,43 @@ def _minimax_lp(c: np.ndarray, d: np.ndarray) -> np.ndarray:
     return res.x[:r] if res.success else np.zeros(r)
 
 
-_CLASSES = {c.name: c for c in (MinimumNorm, BaseReaction, KineticEnergy, JointRateBalance)}
+_SHIPPED = (MinimumNorm, BaseReaction, KineticEnergy, JointRateBalance)
+_CLASSES: dict[str, type[MinimumNorm]] = {c.name: c for c in _SHIPPED}
+
+
+def registered_schemes() -> tuple[str, ...]:
+    """The names of every registered scheme (the shipped :data:`SCHEMES` first)."""
+    return tuple(_CLASSES)
+
+
+def register_scheme(cls: type[MinimumNorm]) -> type[MinimumNorm]:
+    """Add scheme ``cls`` under ``cls.name`` (a new identifier); usable as a decorator.
+
+    ``cls`` is a :class:`MinimumNorm` subclass built as ``cls(gain=..., qdot_max=...)`` (a
+    :class:`NullSpaceObjective` subclass) whose ``resolve`` adds its null-space term.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, MinimumNorm)):
+        raise TypeError(f'redundancy scheme {cls!r}: must subclass MinimumNorm')
+    name = getattr(cls, 'name', '')
+    if not (isinstance(name, str) and name.isidentifier()) or name in _CLASSES:
+        raise ValueError(f'redundancy scheme {name!r}: taken or not an identifier')
+    _CLASSES[name] = cls
+    return cls
+
+
+def unregister_scheme(name: str) -> None:
+    """Remove a scheme added by :func:`register_scheme` (the shipped ones stay)."""
+    if name in SCHEMES or name not in _CLASSES:
+        raise ValueError(f'redundancy scheme {name!r}: not a registered extra scheme')
+    del _CLASSES[name]
 
 
 def redundancy_resolution(name: str, gain: float = 1.0,
                           qdot_max: np.ndarray | None = None) -> MinimumNorm:
-    """The scheme called ``name`` (one of :data:`SCHEMES`) with null-space gain ``gain``."""
+    """The scheme called ``name`` (one of :func:`registered_schemes`) with gain ``gain``."""
     if name not in _CLASSES:
         raise RedundancyError(f'task.redundancy_resolution: unknown scheme {name!r}; one of '
-                              f'{list(SCHEMES)}')
+                              f'{list(_CLASSES)}')
     if name == 'min_norm':
         return MinimumNorm()
     if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
@@ -173,4 +207,4 @@ def redundancy_resolution(name: str, gain: float = 1.0,
         if not np.all(np.isfinite(qd)) or np.any(qd <= 0.0):
             raise RedundancyError('task.redundancy_resolution: joint_rate needs a finite rate '
                                   'limit (limits.qdot_max) for every joint')
-    return _CLASSES[name](gain=gain, qdot_max=qd)
+    return _CLASSES[name](gain=gain, qdot_max=qd)  # type: ignore[call-arg]

@@ -26,9 +26,9 @@ from ffsm_analysis.model.poses import displaced, pose_text
 from ffsm_analysis.motion.attitude_control import BaseControl
 from ffsm_analysis.motion.constraints import ConstraintLimits
 from ffsm_analysis.motion.ik import IkSettings, solve_initial_configuration
-from ffsm_analysis.motion.redundancy import SCHEMES
+from ffsm_analysis.motion.redundancy import registered_schemes
 from ffsm_analysis.motion.tracking import TrackingMode, TrackingTask
-from ffsm_analysis.motion.tracking_modes import MODES
+from ffsm_analysis.motion.tracking_modes import MODES, as_mode
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
 from ffsm_analysis.nodes.bounds import RequestBounds
 from ffsm_analysis.nodes.constraint_msgs import limits_from_msgs
@@ -255,13 +255,13 @@ def _mode_fields(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> dict
     momentum = (_finite_list(msg.initial_momentum, 'task.initial_momentum', 6)
                 if len(msg.initial_momentum) else None)
     scheme = msg.redundancy_resolution or str(d.get('redundancy_resolution', 'min_norm'))
-    if scheme not in SCHEMES:
+    if scheme not in registered_schemes():
         raise RequestError(f'task.redundancy_resolution: unknown scheme {scheme!r}; one of '
-                           f'{list(SCHEMES)}')
+                           f'{list(registered_schemes())}')
     gain = float(msg.redundancy_gain) or float(d.get('redundancy_gain', 1.0))
     if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
         raise RequestError(f'task.redundancy_gain: must be in [0, 1], got {gain}')
-    return dict(mode=TrackingMode(mode), base_attitude_final=base_final, tracked=tracked,
+    return dict(mode=as_mode(mode), base_attitude_final=base_final, tracked=tracked,
                 momentum=momentum, redundancy=scheme, redundancy_gain=gain)
 
 

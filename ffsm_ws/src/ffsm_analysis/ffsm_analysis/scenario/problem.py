@@ -32,6 +32,7 @@ from ffsm_analysis.motion.attitude_control import BaseControl
 from ffsm_analysis.motion.constraints import ConstraintLimits
 from ffsm_analysis.motion.ik import IkResult, IkSettings, solve_initial_configuration
 from ffsm_analysis.motion.tracking import TrackingMode, TrajectoryTracker
+from ffsm_analysis.motion.tracking_modes import MODES, as_mode
 from ffsm_analysis.motion.trajectory import EeTrajectory
 from ffsm_analysis.scenario.parallel import cached_scenario, scenario_key
 
@@ -96,7 +97,7 @@ class TaskSpec:
     accel_time: float | None = None
     decel_time: float | None = None
     dt: float | None = None
-    mode: TrackingMode | None = None
+    mode: TrackingMode | int | None = None       # a registered mode number
     base_attitude_final: np.ndarray | None = None
     feedback_gain: float | None = None
     tracked: str | None = None
@@ -117,11 +118,11 @@ class TaskSpec:
             if getattr(self, name) is not None:
                 fix[name] = _number(getattr(self, name), f'task.{name}')
         if self.mode is not None:
-            try:
-                fix['mode'] = TrackingMode(int(self.mode))
+            try:            # any registered mode (register_mode), not only the paper's three
+                fix['mode'] = as_mode(int(self.mode))
             except (TypeError, ValueError) as exc:
                 raise ProblemError(f'task.mode: unknown tracking mode {self.mode!r} (expected '
-                                   f'{[int(m) for m in TrackingMode]})') from exc
+                                   f'one of {sorted(MODES)})') from exc
         if self.momentum is not None:
             fix['momentum'] = _array(self.momentum, 'task.momentum', (6,))
         if self.base_attitude_final is not None:
