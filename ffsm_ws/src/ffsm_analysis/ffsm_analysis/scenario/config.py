@@ -42,6 +42,7 @@ from ffsm_analysis.motion.ik import IkSettings
 from ffsm_analysis.motion.tracking import TrackingTask
 from ffsm_analysis.motion.tracking_modes import as_mode
 from ffsm_analysis.motion.trajectory import EeTrajectory, TaskError
+from ffsm_analysis.scenario.schema import validate
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
@@ -81,6 +82,7 @@ def load_config_dict(path: str | Path) -> dict:
         cfg = yaml.safe_load(f) or {}
     if not isinstance(cfg, dict):
         raise ModelError(f'config: {str(p)!r} is not a mapping of scenario sections')
+    validate(cfg, str(p))           # every key known (issue #33): a misspelling is an error
     limits = cfg.get('limits')
     own = {k: str(p) for k in limits} if isinstance(limits, dict) else {}
     origins: dict[str, str] = {}
