@@ -44,6 +44,7 @@
        python3-threadpoolctl. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-mypy</test_depend>      <!-- test_lint.py::test_mypy (else skipped) -->
   <!-- The documentation site (mkdocs.yml; make docs, test/test_docs.py) needs mkdocs and
        mkdocstrings-python from pip (requirements.txt); without them test_docs skips, saying so. -->
 
