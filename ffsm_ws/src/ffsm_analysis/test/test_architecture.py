@@ -113,12 +113,9 @@ def test_no_import_circles():
 MAX_FUNCTION_LINES = 60
 LONG_FUNCTIONS = {
     ('study/atlas.py', 'run_atlas'): 71,
-    ('scenario/config.py', 'build_system'): 83,
     ('scenario/config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,
     ('model/mounting.py', 'main'): 61,
-    ('model/mounting.py', 'mount_urdf'): 82,
-    ('model/mounting.py', 'write_scenario_skeleton'): 111,
     ('nodes/analysis_node.py', '__init__'): 86,
     ('optimization/pso.py', 'particle_swarm'): 73,
     ('study/sweeps.py', 'configuration_sweep'): 62,

@@ -275,6 +275,35 @@ def _unique(name: str, taken: set[str]) -> str:
     return out
 
 
+def _structure_mass(links: dict, joints: list, arm_root: str) -> float:
+    """Mass of the links rigidly attached to the root (fixed joints only): the mount structure."""
+    fixed_children: dict[str, list[str]] = {}
+    for j in joints:
+        if j.get('type') == 'fixed':
+            fixed_children.setdefault(j.find('parent').get('link'), []).append(
+                j.find('child').get('link'))
+    structure, todo = [arm_root], [arm_root]
+    while todo:
+        for c in fixed_children.get(todo.pop(), []):
+            structure.append(c)
+            todo.append(c)
+    return sum(_link_mass(links[n]) for n in structure if n in links)
+
+
+def _spacecraft_link(name: str, spacecraft: SpacecraftSpec) -> ET.Element:
+    """The ``<link>`` of the spacecraft body: its mass, CoM and inertia."""
+    link = ET.Element('link', name=name)
+    inertial = ET.SubElement(link, 'inertial')
+    ET.SubElement(inertial, 'origin', xyz=' '.join(f'{v:.17g}' for v in spacecraft.com),
+                  rpy='0 0 0')
+    ET.SubElement(inertial, 'mass', value=f'{spacecraft.mass:.17g}')
+    i = spacecraft.inertia_matrix
+    ET.SubElement(inertial, 'inertia', ixx=f'{i[0, 0]:.17g}', ixy=f'{i[0, 1]:.17g}',
+                  ixz=f'{i[0, 2]:.17g}', iyy=f'{i[1, 1]:.17g}', iyz=f'{i[1, 2]:.17g}',
+                  izz=f'{i[2, 2]:.17g}')
+    return link
+
+
 def mount_urdf(arm_urdf: str, spacecraft: SpacecraftSpec,
                source: str = 'robot_description') -> MountedUrdf:
     """Put the arm of ``arm_urdf`` (URDF text) on ``spacecraft`` (see the module docstring).
@@ -295,23 +324,11 @@ def mount_urdf(arm_urdf: str, spacecraft: SpacecraftSpec,
     link_name = _unique(SPACECRAFT_LINK, set(links))
     arm_mass = sum(_link_mass(lk) for lk in links.values())
 
-    # links rigidly attached to the root (fixed joints only): the arm's mount structure
-    fixed_children: dict[str, list[str]] = {}
-    for j in joints:
-        if j.get('type') == 'fixed':
-            fixed_children.setdefault(j.find('parent').get('link'), []).append(
-                j.find('child').get('link'))
-    structure, todo = [arm_root], [arm_root]
-    while todo:
-        for c in fixed_children.get(todo.pop(), []):
-            structure.append(c)
-            todo.append(c)
-    structure_mass = sum(_link_mass(links[n]) for n in structure if n in links)
+    structure_mass = _structure_mass(links, joints, arm_root)
 
     root_joints = [j for j in joints if j.find('parent').get('link') == arm_root]
     massless = links[arm_root].find('inertial') is None or _link_mass(links[arm_root]) == 0.0
     mount = spacecraft.mount()
-    replaced = ''
     if massless and len(root_joints) == 1 and root_joints[0].get('type') == 'fixed':
         fixed = root_joints[0]
         child = fixed.find('child').get('link')
@@ -321,18 +338,10 @@ def mount_urdf(arm_urdf: str, spacecraft: SpacecraftSpec,
         replaced = arm_root
         joints = [j for j in joints if j is not fixed]
     else:
-        child, placement = arm_root, mount
+        child, placement, replaced = arm_root, mount, ''
     joint_name = _unique(MOUNT_JOINT, {j.get('name') for j in joints})
 
-    link = ET.Element('link', name=link_name)
-    inertial = ET.SubElement(link, 'inertial')
-    ET.SubElement(inertial, 'origin', xyz=' '.join(f'{v:.17g}' for v in spacecraft.com),
-                  rpy='0 0 0')
-    ET.SubElement(inertial, 'mass', value=f'{spacecraft.mass:.17g}')
-    i = spacecraft.inertia_matrix
-    ET.SubElement(inertial, 'inertia', ixx=f'{i[0, 0]:.17g}', ixy=f'{i[0, 1]:.17g}',
-                  ixz=f'{i[0, 2]:.17g}', iyy=f'{i[1, 1]:.17g}', iyz=f'{i[1, 2]:.17g}',
-                  izz=f'{i[2, 2]:.17g}')
+    link = _spacecraft_link(link_name, spacecraft)
     joint = ET.Element('joint', name=joint_name, type='fixed')
     ET.SubElement(joint, 'parent', link=link_name)
     ET.SubElement(joint, 'child', link=child)
@@ -347,13 +356,11 @@ def mount_urdf(arm_urdf: str, spacecraft: SpacecraftSpec,
         element.tail = '\n  '
         root.insert(k, element)
     root.text = '\n  '
-    warnings = []
-    if spacecraft.mass < arm_mass:
-        warnings.append(
-            f'{source}: the free-floating base (spacecraft, {spacecraft.mass:.6g} kg) is '
-            f'lighter than the arm ({arm_mass:.6g} kg, of which {structure_mass:.6g} kg fixed '
-            'mount structure): the base will move more than the payload; check the '
-            'spacecraft mass')
+    warnings = ([] if spacecraft.mass >= arm_mass else [
+        f'{source}: the free-floating base (spacecraft, {spacecraft.mass:.6g} kg) is '
+        f'lighter than the arm ({arm_mass:.6g} kg, of which {structure_mass:.6g} kg fixed '
+        'mount structure): the base will move more than the payload; check the '
+        'spacecraft mass'])
     text = '<?xml version="1.0"?>\n' + ET.tostring(root, encoding='unicode') + '\n'
     return MountedUrdf(text, link_name, joint_name, arm_root, replaced, arm_mass,
                        structure_mass, warnings)
@@ -423,14 +430,8 @@ def well_conditioned_configuration(um: Any, samples: int = 200, seed: int = 0) -
     return best
 
 
-def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, urdf_name: str,
-                            arm_path: str, ee_frame: str, scenario_name: str) -> str:
-    """The text of a scenario YAML for a mounted arm (model, URDF limits as comments, task).
-
-    The task is a placeholder the user replaces (the end effector at the ``home``
-    configuration, :func:`well_conditioned_configuration`, moved 0.1 m along x); it is
-    complete, so the file loads and, for an arm of 6 joints or more, runs as is.
-    """
+def _skeleton_values(mounted: MountedUrdf, urdf_name: str, ee_frame: str) -> dict[str, Any]:
+    """What the skeleton of :func:`write_scenario_skeleton` states: limits, home, poses."""
     from ffsm_analysis.model.description import PLACEHOLDER_RATE_EFFORT, load_urdf, normalize_urdf
     from ffsm_analysis.model.free_floating import FreeFloatingManipulator
     from ffsm_analysis.model.poses import euler_zyx
@@ -459,6 +460,16 @@ def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, ur
     finite_effort = effort[np.isfinite(effort)]
     tol_qdot = 0.01 * float(finite_rate.min()) if finite_rate.size else math.radians(0.1)
     tol_tau = 0.01 * float(finite_effort.min()) if finite_effort.size else 1.0
+    return dict(names=names, lo=lo, hi=hi, rate=rate, effort=effort, home=home, pose=pose,
+                goal=goal, missing=missing, tol_qdot=tol_qdot, tol_tau=tol_tau,
+                ee_frame=ee_frame)
+
+
+def _skeleton_model_and_task(v: dict[str, Any], spacecraft: SpacecraftSpec, urdf_name: str,
+                             arm_path: str, scenario_name: str, spacecraft_link: str
+                             ) -> list[str]:
+    """The skeleton's header, ``model``, ``task`` and ``named_configurations`` lines."""
+    names, home, pose, goal, ee_frame = v['names'], v['home'], v['pose'], v['goal'], v['ee_frame']
     sc = spacecraft.to_yaml()
     lines = [
         f'# Scenario skeleton written by ffsm_mount from {arm_path}: the arm mounted on a',
@@ -472,7 +483,7 @@ def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, ur
         f'  end_effector_frame: {ee_frame}',
         '  base_inertia_scale: 1.0',
         '  # The spacecraft is in that URDF (root link '
-        f'{mounted.spacecraft_link!r}). The same from the arm URDF itself:',
+        f'{spacecraft_link!r}). The same from the arm URDF itself:',
         f'  #   file: {arm_path}',
         f'  #   spacecraft: {{mass: {sc["mass"]:.6g}, com: {_flow(sc["com"])}, '
         f'inertia: {_flow(sc["inertia"])},',
@@ -497,6 +508,25 @@ def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, ur
         f'  home: {_flow(home, ".10g")}',
         '  # (placeholder: the best-conditioned of 200 configurations in the middle half of the',
         '  # joint ranges, largest sigma_min of J*; replace it with yours)',
+    ]
+    return lines
+
+
+def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, urdf_name: str,
+                            arm_path: str, ee_frame: str, scenario_name: str) -> str:
+    """The text of a scenario YAML for a mounted arm (model, URDF limits as comments, task).
+
+    The task is a placeholder the user replaces (the end effector at the ``home``
+    configuration, :func:`well_conditioned_configuration`, moved 0.1 m along x); it is
+    complete, so the file loads and, for an arm of 6 joints or more, runs as is.
+    """
+    v = _skeleton_values(mounted, urdf_name, ee_frame)
+    lines = _skeleton_model_and_task(v, spacecraft, urdf_name, arm_path, scenario_name,
+                                     mounted.spacecraft_link)
+    names, lo, hi, rate, effort, missing = (v['names'], v['lo'], v['hi'], v['rate'],
+                                            v['effort'], v['missing'])
+    tol_qdot, tol_tau = v['tol_qdot'], v['tol_tau']
+    lines += [
         'payload:',
         '  nominal_mass: 100.0            # TODO: kg (lambda = 1)',
         '  principal_inertia: [10.0, 10.0, 10.0]   # TODO: kg m^2 about the payload CoM',

@@ -421,6 +421,42 @@ class BuiltSystem:
     warnings: list[str] = field(default_factory=list)   # for the log and every result
 
 
+def _model_options(section: dict) -> tuple[SpacecraftSpec | None, float]:
+    """The ``model`` section's keys checked: its spacecraft (or None) and base inertia scale."""
+    unknown = sorted(set(section) - set(MODEL_KEYS))
+    if unknown:
+        raise ModelError(f'model.{unknown[0]}: unknown key; known: {list(MODEL_KEYS)}')
+    spec = (SpacecraftSpec.parse(section['spacecraft'])
+            if section.get('spacecraft') is not None else None)
+    if spec is not None and section.get('base') is not None:
+        raise ModelError('model.base: exclusive with model.spacecraft (which gives the '
+                         "spacecraft's mass, CoM and inertia); keep one of them")
+    try:
+        scale = float(section.get('base_inertia_scale', 1.0))
+    except (TypeError, ValueError) as exc:
+        raise ModelError('model.base_inertia_scale: must be a number > 0') from exc
+    if not (math.isfinite(scale) and scale > 0):
+        raise ModelError('model.base_inertia_scale: must be > 0')
+    return spec, scale
+
+
+def _dh_system(path: Path, section: dict, spec: SpacecraftSpec | None, scale: float,
+               end_effector_frame: str) -> FreeFloatingManipulator:
+    """The manipulator of a DH YAML ``model.file`` (its own base; no spacecraft, one EE)."""
+    if end_effector_frame:
+        raise ModelError('end_effector_frame: a DH YAML model has one end-effector '
+                         'frame; leave end_effector_frame empty')
+    if spec is not None:
+        raise ModelError('model.spacecraft: a DH YAML description has its own base '
+                         '(override it with model.base); model.spacecraft mounts URDF '
+                         'arms (model.file .urdf or .xacro, or robot_description)')
+    desc = load_description(path)
+    desc.base.inertia = desc.base.inertia * scale
+    system = FreeFloatingManipulator(build_model(desc))
+    apply_base_override(system, section.get('base'))
+    return system
+
+
 def build_system(model_section: dict, base_dir: Path | None = None,
                  end_effector_frame: str = '', robot_description: str = '') -> BuiltSystem:
     """Build the manipulator from the scenario's ``model`` section.
@@ -443,20 +479,7 @@ def build_system(model_section: dict, base_dir: Path | None = None,
     warning (an arm URDF's root link is not a spacecraft).
     """
     section = dict(model_section or {})
-    unknown = sorted(set(section) - set(MODEL_KEYS))
-    if unknown:
-        raise ModelError(f'model.{unknown[0]}: unknown key; known: {list(MODEL_KEYS)}')
-    spec = (SpacecraftSpec.parse(section['spacecraft'])
-            if section.get('spacecraft') is not None else None)
-    if spec is not None and section.get('base') is not None:
-        raise ModelError('model.base: exclusive with model.spacecraft (which gives the '
-                         "spacecraft's mass, CoM and inertia); keep one of them")
-    try:
-        scale = float(section.get('base_inertia_scale', 1.0))
-    except (TypeError, ValueError) as exc:
-        raise ModelError('model.base_inertia_scale: must be a number > 0') from exc
-    if not (math.isfinite(scale) and scale > 0):
-        raise ModelError('model.base_inertia_scale: must be > 0')
+    spec, scale = _model_options(section)
     ee = end_effector_frame or str(section.get('end_effector_frame', '') or '')
     out = BuiltSystem(None, 'robot_description')  # type: ignore[arg-type]
     if robot_description.strip():
@@ -468,17 +491,7 @@ def build_system(model_section: dict, base_dir: Path | None = None,
         p = resolve_model_file(str(section.get('file', 'paper_7dof.yaml')), base_dir)
         out.model_file, source = str(p), 'model.file'
         if p.suffix in ('.yaml', '.yml'):
-            if end_effector_frame:
-                raise ModelError('end_effector_frame: a DH YAML model has one end-effector '
-                                 'frame; leave end_effector_frame empty')
-            if spec is not None:
-                raise ModelError('model.spacecraft: a DH YAML description has its own base '
-                                 '(override it with model.base); model.spacecraft mounts URDF '
-                                 'arms (model.file .urdf or .xacro, or robot_description)')
-            desc = load_description(p)
-            desc.base.inertia = desc.base.inertia * scale
-            out.system = FreeFloatingManipulator(build_model(desc))
-            apply_base_override(out.system, section.get('base'))
+            out.system = _dh_system(p, section, spec, scale, end_effector_frame)
             return out
         if p.suffix not in ('.urdf', '.xacro'):
             raise ModelError(f'model.file: expected .yaml, .urdf or .xacro, got {p.name!r}')
