@@ -292,14 +292,15 @@ def test_a_registered_mode_and_scheme_pass_the_request_layer(sc, extras):
     assert (int(task.mode), task.redundancy) == (201, 'test_base_reaction')
     _runs_like_mode_1_with_base_reaction(sc, task)
     goal.task.named_configuration = ''              # an optimization searches q_ini itself
-    problem = rq.job_problem(goal, 'variant_base_inertia', sc)
+    problem = rq.job_problem(goal, sc, sc)        # the object: no process-wide cache entry
     assert (int(problem.task.mode), problem.task.redundancy) == (201, 'test_base_reaction')
     assert isinstance(problem.tracker(sc.configuration('B')).rows, RecordedPose)
 
 
 def test_a_registered_mode_and_scheme_pass_the_problem_and_the_yaml(sc, extras, tmp_path):
-    problem = Problem('variant_base_inertia',
-                      TaskSpec(mode=201, redundancy='test_base_reaction', dt=2.0)).validate()
+    # the Scenario itself as the source: a name would fill cached_scenario's cache with limits
+    # of this module's extra family (base_speed), which later modules do not register
+    problem = Problem(sc, TaskSpec(mode=201, redundancy='test_base_reaction', dt=2.0)).validate()
     assert int(problem.task.mode) == 201
     _runs_like_mode_1_with_base_reaction(sc, problem.task_of(sc.configuration('B')))
     path = tmp_path / 'extra.yaml'
