@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from ffsm_analysis.model.errors import InputError
 from ffsm_analysis.model.poses import displaced, pose_from_vector
 from ffsm_analysis.motion.constraints import ConstraintKind
 from ffsm_analysis.scenario.parallel import (
@@ -59,7 +60,7 @@ CELLS = 'cells'
 MAX_MANIFEST_BYTES = 64 << 20   # a manifest lists the configurations: kilobytes, not gigabytes
 
 
-class AtlasError(ValueError):
+class AtlasError(InputError):
     """A bad atlas spec or store; the message names the field."""
 
 

@@ -27,6 +27,8 @@ import shutil
 import tempfile
 import time
 
+from ffsm_analysis.model.errors import InputError
+
 _SEGMENT = re.compile(r'^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$')
 MAX_DEPTH = 4
 STAGING = '.partial-'
@@ -34,7 +36,7 @@ STALE_STAGING_S = 300.0   # a staging folder lives for one write (seconds): olde
 _STAGING_PID = re.compile(r'^\.partial-(\d+)-')
 
 
-class OutputPathError(ValueError):
+class OutputPathError(InputError):
     """An output folder is refused; the message names the field and the reason."""
 
 
