@@ -112,9 +112,7 @@ def test_no_import_circles():
 # (``TrajectoryTracker.simulate``, once 134 lines, is split: tracking.PythonLoop / _LoopRun).
 MAX_FUNCTION_LINES = 60
 LONG_FUNCTIONS = {
-    ('scenario/config.py', 'load_scenario'): 61,
     ('demo.py', 'main'): 79,
-    ('model/mounting.py', 'main'): 61,
     ('nodes/analysis_node.py', '__init__'): 86,
     ('optimization/pso.py', 'particle_swarm'): 73,
     ('study/sweeps.py', 'configuration_sweep'): 62,

@@ -8,6 +8,7 @@ per-sample distance check (the skipping search finds the same first violation), 
 
 import dataclasses
 import math
+from pathlib import Path
 import pickle
 
 import coal
@@ -433,3 +434,22 @@ def test_the_optimized_path_keeps_its_clearance_checked_with_coal():
         d = _coal_series(sc.system, sc.system.geometry, run.base, run.q)
         np.testing.assert_allclose(d, run.clearance(), atol=1e-6)
         assert bool(d.min() >= d_min) is keeps, (limits.clearance_min, d.min())
+
+
+def test_ffsm_mount_writes_the_spacecraft_body(tmp_path):
+    """``ffsm_mount --body box 4 4 4`` puts a geometry section into the scenario skeleton that
+    loads as the scene's spacecraft body; a malformed body is refused naming ``--body``."""
+    import yaml
+
+    from ffsm_analysis.model import mounting
+
+    arm = Path(__file__).resolve().parents[1] / 'models' / 'SSRMS_Canadarm2.urdf'
+    rc = mounting.main([str(arm), '--mass', '4e5', '--inertia', '1e8', '1e8', '2e8',
+                        '--body', 'box', '4', '6', '3', '--body-xyz', '0', '0', '-3',
+                        '-o', str(tmp_path)])
+    assert rc == 0
+    (cfg,) = tmp_path.glob('*.yaml')
+    body = yaml.safe_load(cfg.read_text())['geometry']['spacecraft']
+    assert body['box'] == [4.0, 6.0, 3.0] and body['xyz'] == [0.0, 0.0, -3.0]
+    assert mounting.main([str(arm), '--mass', '4e5', '--inertia', '1e8', '1e8', '2e8',
+                          '--body', 'box', '4', '6', '-o', str(tmp_path / 'b')]) == 2

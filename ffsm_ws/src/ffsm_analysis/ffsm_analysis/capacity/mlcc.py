@@ -139,15 +139,18 @@ def repeated_line_search(
 
 
 def ranked_limits(rows: Any) -> list[Any]:
-    """The binding rows of a capacity breakdown, smallest limit first (stable: paper order).
+    """The binding rows of a capacity breakdown, smallest limit first.
 
-    A row whose limit is a singularity's blow-up (``singular``, sigma_min(J*) below the
-    threshold before its violation) is left out: the singularity row stands for it.  The
-    binding (first), the summary's ``next:`` and the rows all read this one ranking.
+    Equal limits (e.g. several families infeasible even without payload) rank by the time of
+    their first violation, then in paper order.  A row whose limit is a singularity's blow-up
+    (``singular``, sigma_min(J*) below the threshold before its violation) is left out: the
+    singularity row stands for it.  The binding (first), the summary's ``next:`` and the rows
+    all read this one ranking.
     """
     kept = [c for c in rows or () if c.binds and not (getattr(c, 'singular', False)
                                                       and c.kind != ConstraintKind.SINGULARITY)]
-    return sorted(kept, key=lambda c: c.lambda_limit)
+    return sorted(kept, key=lambda c: (c.lambda_limit,
+                                       c.time if math.isfinite(c.time) else math.inf))
 
 
 class RunOutcome(NamedTuple):

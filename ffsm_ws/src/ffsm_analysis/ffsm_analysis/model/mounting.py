@@ -583,15 +583,9 @@ def write_scenario_skeleton(mounted: MountedUrdf, spacecraft: SpacecraftSpec, ur
     return '\n'.join(lines) + '\n'
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``ffsm_mount ARM.urdf|ARM.urdf.xacro --mass M --inertia I.. -o OUT_DIR``.
-
-    Writes ``OUT_DIR/<robot>_mounted.urdf`` (the floating-base URDF) and
-    ``OUT_DIR/<robot>_mounted.yaml`` (a scenario skeleton to fill in).
-    """
+def _mount_parser() -> Any:
+    """The command line of :func:`main` (``ffsm_mount``)."""
     import argparse
-    import hashlib
-    import sys
 
     ap = argparse.ArgumentParser(
         prog='ffsm_mount', description='Mount an arm URDF (or xacro) on a free-floating '
@@ -614,7 +608,45 @@ def main(argv: list[str] | None = None) -> int:
                     'when the chain has exactly one)')
     ap.add_argument('--name', default='', help='scenario name (default <robot>_mounted)')
     ap.add_argument('-o', '--output', required=True, help='output folder (created)')
-    args = ap.parse_args(argv)
+    ap.add_argument('--body', nargs='+', default=None, metavar='V',
+                    help="the spacecraft body for collision checks (issue #30): 'box X Y Z', "
+                    "'cylinder R L', 'capsule R L' or 'sphere R' [m], in the spacecraft frame")
+    ap.add_argument('--body-xyz', type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar='X',
+                    help='position of the body in the spacecraft frame [m]')
+    ap.add_argument('--body-rpy-deg', type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                    metavar='A', help='its roll, pitch, yaw [deg]')
+    return ap
+
+
+def body_yaml(body: list[str] | None, xyz: Any, rpy_deg: Any) -> str:
+    """The ``geometry.spacecraft`` section of ``--body`` (checked by ``Shape.parse``), or ''."""
+    from ffsm_analysis.model.geometry import Shape
+
+    if not body:
+        return ''
+    try:
+        size = [float(v) for v in body[1:]]
+    except ValueError as exc:
+        raise ModelError(f'--body: sizes must be numbers, got {body[1:]}') from exc
+    shape = Shape.parse({body[0]: size if len(size) != 1 else size[0], 'xyz': list(xyz),
+                         'rpy_deg': list(rpy_deg)}, '--body')
+    d = shape.to_dict()
+    return ('\n# The spacecraft body in the spacecraft frame (collision checks, issue #30; '
+            'clearance is off\n# until limits.clearance_min is set).\ngeometry:\n'
+            f'  spacecraft: {{{shape.kind}: {d[shape.kind]}, xyz: {d["xyz"]}, '
+            f'rpy: {d["rpy"]}}}\n')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ffsm_mount ARM.urdf|ARM.urdf.xacro --mass M --inertia I.. -o OUT_DIR``.
+
+    Writes ``OUT_DIR/<robot>_mounted.urdf`` (the floating-base URDF) and
+    ``OUT_DIR/<robot>_mounted.yaml`` (a scenario skeleton to fill in).
+    """
+    import hashlib
+    import sys
+
+    args = _mount_parser().parse_args(argv)
     names = {'mass': '--mass', 'com': '--com', 'inertia': '--inertia',
              'mount_xyz': '--mount-xyz', 'mount_rpy': '--mount-rpy'}
     mount_rpy = args.mount_rpy or [0.0, 0.0, 0.0]
@@ -636,6 +668,7 @@ def main(argv: list[str] | None = None) -> int:
         yaml_text = write_scenario_skeleton(mounted, spec, urdf_name,
                                             str(Path(args.arm).resolve()), args.ee_frame,
                                             args.name or stem)
+        yaml_text += body_yaml(args.body, args.body_xyz, args.body_rpy_deg)
     except (ValueError, OSError) as exc:
         print(f'ffsm_mount: {exc}', file=sys.stderr)
         return 2

@@ -652,29 +652,11 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
     if spacecraft is not None and (cfg.get('model') or {}).get('spacecraft') is not None:
         notes.append("the spacecraft_* parameters replace the scenario's model.spacecraft")
     n = system.n
-    limits_section = dict(cfg.get('limits') or {})
-    if robot_description.strip():
-        origins = cfg.get('_limit_origins', {})
-        shipped = [k for k in limits_section if _base_key(k) in JOINT_LIMIT_KEYS
-                   and is_shipped_scenario(origins.get(k, cfg['_path']))]
-        for k in shipped:
-            del limits_section[k]
-        if shipped:
-            notes.append(f"limits: the shipped scenario {name!r} sets {shipped} for its own "
-                         'robot; robot_description takes its joint limits from its URDF (your '
-                         'own scenario file or the request may override them)')
-    check_angle_units(limits_section)
-    for key, v in (cfg.get('named_configurations') or {}).items():
-        if np.any(np.abs(np.asarray(v, dtype=float)) > 2.0 * math.pi):
-            raise LimitsError(f'named_configurations.{key}: outside [-2 pi, 2 pi] rad; in '
-                              'degrees? use named_configurations_deg')
+    limits_section = _limits_section(cfg, name, robot_description, notes)
     _check_joint_counts(cfg, limits_section, system, name,
                         'robot_description' if robot_description.strip()
                         else f'the model ({Path(built.model_file).name})')
-    named = {k: np.radians(np.asarray(v, dtype=float))
-             for k, v in (cfg.get('named_configurations_deg') or {}).items()}
-    named.update({k: np.asarray(v, dtype=float)
-                  for k, v in (cfg.get('named_configurations') or {}).items()})
+    named = _named_configurations(cfg)
     s = cfg.get('search', {})
     sc = Scenario(
         name=name, description=str(cfg.get('description', '')).strip(), system=system,
@@ -694,6 +676,41 @@ def load_scenario(path: str | Path = 'paper', robot_description: str = '',
         urdf_text=built.urdf_text)
     attach_geometry(sc, cfg.get('geometry'), Path(cfg['_path']).parent, spacecraft_body)
     return sc
+
+
+def _limits_section(cfg: dict, name: str, robot_description: str,
+                    notes: list[str]) -> dict[str, Any]:
+    """The scenario's ``limits`` section as it applies (the shipped-scenario policy), checked.
+
+    A ``robot_description`` model drops the joint limits a *shipped* scenario set for its own
+    robot (noted); angle keys in radians must be plausible radians (:func:`check_angle_units`).
+    """
+    limits_section = dict(cfg.get('limits') or {})
+    if robot_description.strip():
+        origins = cfg.get('_limit_origins', {})
+        shipped = [k for k in limits_section if _base_key(k) in JOINT_LIMIT_KEYS
+                   and is_shipped_scenario(origins.get(k, cfg['_path']))]
+        for k in shipped:
+            del limits_section[k]
+        if shipped:
+            notes.append(f"limits: the shipped scenario {name!r} sets {shipped} for its own "
+                         'robot; robot_description takes its joint limits from its URDF (your '
+                         'own scenario file or the request may override them)')
+    check_angle_units(limits_section)
+    return limits_section
+
+
+def _named_configurations(cfg: dict) -> dict[str, np.ndarray]:
+    """``named_configurations`` (rad, refused outside [-2 pi, 2 pi]) and ``..._deg``."""
+    for key, v in (cfg.get('named_configurations') or {}).items():
+        if np.any(np.abs(np.asarray(v, dtype=float)) > 2.0 * math.pi):
+            raise LimitsError(f'named_configurations.{key}: outside [-2 pi, 2 pi] rad; in '
+                              'degrees? use named_configurations_deg')
+    named = {k: np.radians(np.asarray(v, dtype=float))
+             for k, v in (cfg.get('named_configurations_deg') or {}).items()}
+    named.update({k: np.asarray(v, dtype=float)
+                  for k, v in (cfg.get('named_configurations') or {}).items()})
+    return named
 
 
 def attach_geometry(sc: Scenario, section: Any, base_dir: Path,
