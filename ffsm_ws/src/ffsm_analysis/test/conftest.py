@@ -93,7 +93,8 @@ TIERS = {
     'ros': {'test_nodes', 'test_node_tasks', 'test_node_security', 'test_fuzz', 'test_any_robot',
             'test_node_capacity', 'test_node_hardening', 'test_mounting_nodes',
             'test_node_describe', 'test_new_arm_end_to_end', 'test_node_trajectory',
-            'test_node_atlas', 'test_node_wheels', 'test_node_pricing', 'test_node_trust'},
+            'test_node_atlas', 'test_node_wheels', 'test_node_pricing', 'test_node_trust',
+            'test_node_geometry'},
     'system': {'test_demo', 'test_launch', 'test_readme_cli', 'test_mounting_cli',
                'test_atlas_cluster', 'test_docs'},       # test_docs: mkdocs builds (~12 s)
     'slow': {'test_redundancy_study', 'test_numeric_robustness', 'test_canadarm2_card',

@@ -105,9 +105,8 @@ def test_the_skipping_search_finds_the_exhaustive_first_violation(cube):
     qfull = np.hstack((res.base, res.q))
     dist = res.clearance()
     scene, data = s.geometry, tr.run_data
-    bound = scene.motion_bound(data.model, qfull)
-    step = np.abs(np.diff(dist, axis=0)).max(1)
-    assert np.all(step <= 2.0 * np.diff(bound) + 1e-12)
+    bound = scene.pair_bounds(data.model, qfull)
+    assert np.all(np.abs(np.diff(dist, axis=0)) <= np.diff(bound, axis=0) + 1e-12)
     closest = dist.min(1)
     for limit in np.quantile(closest, [0.0, 0.05, 0.3, 0.6, 1.0]) + [0.0, 1e-6, 0.0, 0.0, 1e-6]:
         found = scene.first_below(data.model, data.data, data.scene_data(scene), qfull, limit,

@@ -29,6 +29,7 @@ from __future__ import annotations
 from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from heapq import heappop, heappush
 import math
 from pathlib import Path
 from typing import Any
@@ -368,7 +369,7 @@ class CollisionScene:
         self.pair_groups = [_group(self.objects[a].role, self.objects[b].role)
                             for a, b in self.pairs]
         self._with: dict[tuple, CollisionScene] = {}
-        self._reach: dict[int, tuple[pin.Model, tuple[float, np.ndarray] | None]] = {}
+        self._reach: dict[int, tuple[pin.Model, Any]] = {}
 
     def __reduce__(self) -> tuple:
         return CollisionScene, (self.objects, self.pairs, self.notes, self.warnings,
@@ -439,64 +440,96 @@ class CollisionScene:
                     limit: float, stop: int) -> tuple[int, int, float] | None:
         """The first sample j < ``stop`` with a pair closer than ``limit``: (j, pair, distance).
 
-        Exact, with fewer distance queries than samples: between two samples no point of a
-        collision object moves farther than the bound of :meth:`motion_bound` (base translation
-        + base rotation angle x reach + joint steps x their reach), so a pair's distance changes
-        by at most twice the sum of those bounds.  After a query with margin ``m`` above
-        ``limit``, the samples whose accumulated bound stays below ``m / 2`` cannot be closer
-        than ``limit`` and are skipped.  One Pinocchio call per query
-        (``computeDistances`` returns the closest pair's index).
+        The pair is the closest one at that sample.  Exact, with fewer distance queries than
+        samples: a pair's distance depends only on the relative pose of its two objects, so it
+        changes between samples by at most the bound of :meth:`pair_bounds` (the steps of the
+        joints between the two objects times their reach; the base's motion only for a pair
+        with a static obstacle).  After a query with margin ``m`` above ``limit`` the pair is
+        not queried again while its accumulated bound stays below ``m``: it cannot be closer
+        than ``limit`` there.  Each sample that some pair needs costs one forward kinematics
+        and one ``computeDistance`` per pair due.
         """
         if not self.pairs or stop <= 0:
             return None
+        bounds = self.pair_bounds(model, qfull[:stop])
+        if bounds is None:
+            return self._first_below_every_sample(model, data, sd, qfull, limit, stop)
         gm, gd = self.model, sd.geometry
-        results = gd.distanceResults
-        compute = pin.computeDistances
-        bound = self.motion_bound(model, qfull[:stop])
-        reach = bound.tolist() if bound is not None else None
-        rows = list(qfull[:stop])
-        j = queries = 0
-        found = None
-        while j < stop:
+        fk, place, dist = pin.forwardKinematics, pin.updateGeometryPlacements, pin.computeDistance
+        cum = bounds.T.tolist()
+        due = [(0, p) for p in range(self.size)]      # a heap of (next sample, pair)
+        queries, found = 0, None
+        while due and due[0][0] < stop:
+            j = due[0][0]
+            fk(model, data, qfull[j])
+            place(model, data, gm, gd)
             queries += 1
-            k = compute(model, data, gm, gd, rows[j])
-            d = results[k].min_distance
-            if d < limit:
-                found = j, int(k), float(d)
+            while due and due[0][0] == j:
+                _, p = heappop(due)
+                d = dist(gm, gd, p).min_distance
+                if d < limit:
+                    found = j
+                    break
+                c = cum[p]
+                heappush(due, (max(j + 1, bisect_right(c, c[j] + (d - limit) * (1.0 - 1e-9)
+                                                       - 1e-12)), p))
+            if found is not None:
                 break
-            if reach is None:
-                j += 1
-            else:
-                j = max(j + 1, bisect_right(reach, reach[j] + 0.5 * (d - limit) * (1.0 - 1e-9)
-                                            - 1e-12))
         STATS['samples'] += stop
         STATS['queries'] += queries
-        return found
+        if found is None:
+            return None
+        d_all = [dist(gm, gd, p).min_distance for p in range(self.size)]
+        k = int(np.argmin(d_all))
+        return found, k, float(d_all[k])
 
-    def motion_bound(self, model: pin.Model, qfull: np.ndarray) -> np.ndarray | None:
-        """(k,) accumulated bound of how far any point of a moving object travels from sample 0.
+    def _first_below_every_sample(self, model: pin.Model, data: pin.Data, sd: SceneData,
+                                  qfull: np.ndarray, limit: float,
+                                  stop: int) -> tuple[int, int, float] | None:
+        """:meth:`first_below` without a motion bound: every sample, all pairs at once."""
+        gm, gd = self.model, sd.geometry
+        results = gd.distanceResults
+        for j in range(stop):
+            k = pin.computeDistances(model, data, gm, gd, qfull[j])
+            d = results[k].min_distance
+            if d < limit:
+                STATS['samples'] += stop
+                STATS['queries'] += j + 1
+                return j, int(k), float(d)
+        STATS['samples'] += stop
+        STATS['queries'] += stop
+        return None
 
-        ``[0, b_0, b_0 + b_1, ...]`` with ``b_i = |dp_b| + theta_i R_b + sum_j |dq_j| R_j`` between
-        samples i and i + 1 (R: the farthest a point of the objects beyond that joint can be from
-        its axis; 1 for a prismatic joint).  None when a joint is neither revolute nor prismatic.
+    def pair_bounds(self, model: pin.Model, qfull: np.ndarray) -> np.ndarray | None:
+        """(k, P) accumulated bound of how much each pair's distance can change from sample 0.
+
+        Per step ``sum_j |dq_j| R_j(p)`` over the joints between the pair's two objects (from
+        their common ancestor: the joints above it move both rigidly), ``R_j(p)`` the farthest a
+        point of the object beyond joint j is from its axis (1 for a prismatic joint); plus
+        ``|dp_b| + theta R_b`` for a pair with a static obstacle (the base moves the other).
+        None when a joint is neither revolute nor prismatic (no bound: every sample).
         """
         coef = self._coefficients(model)
         if coef is None or qfull.shape[0] == 0:
             return None
-        base_reach, arm = coef
-        dp = np.linalg.norm(np.diff(qfull[:, :3], axis=0), axis=1)
-        qa, qb = qfull[:-1, 3:7], qfull[1:, 3:7]
-        sign = np.where(np.einsum('ij,ij->i', qa, qb) < 0.0, -1.0, 1.0)
-        chord = np.linalg.norm(qb - sign[:, None] * qa, axis=1)
-        theta = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
-        steps = dp + theta * base_reach + np.abs(np.diff(qfull[:, 7:], axis=0)) @ arm
-        return np.r_[0.0, np.cumsum(steps)]
+        w_arm, w_trans, w_rot = coef
+        dq = np.abs(np.diff(qfull[:, 7:], axis=0))
+        steps = dq @ w_arm
+        if np.any(w_trans):
+            dp = np.linalg.norm(np.diff(qfull[:, :3], axis=0), axis=1)
+            qa, qb = qfull[:-1, 3:7], qfull[1:, 3:7]
+            sign = np.where(np.einsum('ij,ij->i', qa, qb) < 0.0, -1.0, 1.0)
+            chord = np.linalg.norm(qb - sign[:, None] * qa, axis=1)
+            theta = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
+            steps = steps + dp[:, None] * w_trans + theta[:, None] * w_rot
+        return np.vstack((np.zeros((1, self.size)), np.cumsum(steps, axis=0)))
 
-    def _coefficients(self, model: pin.Model) -> tuple[float, np.ndarray] | None:
+    def _coefficients(self, model: pin.Model
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         key = id(model)
         got = self._reach.get(key)
         if got is None or got[0] is not model:
-            got = (model, _reach_coefficients(model, self.objects))
+            got = (model, _pair_coefficients(model, self.objects, self.pairs))
             self._reach = {key: got}
         return got[1]
 
@@ -508,6 +541,7 @@ class CollisionScene:
             return math.inf, ''
         k = int(np.argmin(d))
         return float(d[k]), self.pair_names[k]
+
 
     def world_placements(self, model: pin.Model, data: pin.Data,
                          q: np.ndarray) -> list[tuple[SceneObject, pin.SE3]]:
@@ -530,34 +564,51 @@ def _extent(o: SceneObject) -> float:
                  + geom.aabb_radius)
 
 
-def _reach_coefficients(model: pin.Model, objects: Sequence[SceneObject]
-                        ) -> tuple[float, np.ndarray] | None:
-    """Base reach R_b and per-joint factors of :meth:`CollisionScene.motion_bound` (None: n/a)."""
+def _path_reach(model: pin.Model, o: SceneObject) -> dict[int, float]:
+    """Joint -> the farthest a point of ``o`` is from that joint's origin (bound).
+
+    For the joints from ``o``'s own up to the root: the chain's lengths plus its extent.
+    """
+    out, dist, j = {}, _extent(o), o.joint
+    while j >= 1:
+        out[j] = dist
+        dist += float(np.linalg.norm(model.jointPlacements[j].translation))
+        j = model.parents[j]
+    return out
+
+
+def _pair_coefficients(model: pin.Model, objects: Sequence[SceneObject],
+                       pairs: Sequence[tuple[int, int]]
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Per pair: joint (n, P), base translation (P,) and rotation (P,) factors of the bound.
+
+    Those of :meth:`CollisionScene.pair_bounds`; None for a joint that is neither revolute nor
+    prismatic.
+    """
     if model.nq != model.nv + 1:         # continuous joints (cos, sin): no per-joint steps
         return None
-    n = model.nv - 6
-    arm = np.zeros(n)
-    reach = np.zeros(model.njoints)
-    for o in objects:
-        if o.joint < 1:
-            continue
-        dist, j = _extent(o), o.joint
-        while j >= 1:                      # joint j's origin to the object: the chain's lengths
-            reach[j] = max(reach[j], dist)
-            dist += float(np.linalg.norm(model.jointPlacements[j].translation))
-            j = model.parents[j]
+    kinds = {}
     for j in range(2, model.njoints):
-        kind = model.joints[j].shortname()
-        if model.joints[j].nv != 1:
+        name = model.joints[j].shortname()
+        if model.joints[j].nv != 1 or not name.startswith(('JointModelR', 'JointModelP')):
             return None
-        iv = model.joints[j].idx_v - 6
-        if kind.startswith('JointModelR'):
-            arm[iv] = reach[j]
-        elif kind.startswith('JointModelP'):
-            arm[iv] = 1.0
-        else:
-            return None
-    return float(reach[1]), arm
+        kinds[j] = 'P' if name.startswith('JointModelP') else 'R'
+    reach = [_path_reach(model, o) for o in objects]
+    n = model.nv - 6
+    w_arm, w_trans, w_rot = np.zeros((n, len(pairs))), np.zeros(len(pairs)), np.zeros(len(pairs))
+    for p, (a, b) in enumerate(pairs):
+        ra, rb = reach[a], reach[b]
+        common = set(ra) & set(rb)               # the joints that move both objects rigidly
+        for r in (ra, rb):
+            for j, dist in r.items():
+                if j in common or j < 2:
+                    continue
+                iv = model.joints[j].idx_v - 6
+                w_arm[iv, p] += 1.0 if kinds[j] == 'P' else dist
+        if objects[a].joint == 0 or objects[b].joint == 0:   # a static obstacle: the base moves
+            moving = rb if objects[a].joint == 0 else ra
+            w_trans[p], w_rot[p] = 1.0, moving.get(1, 0.0)
+    return w_arm, w_trans, w_rot
 
 
 def _group(a: str, b: str) -> str:
