@@ -144,3 +144,45 @@ def test_atlas_goal_becomes_a_straight_line_spec(sc):
     g.task.ee_pose_des = [se3_to_pose(sc.ee_pose_des)]
     with pytest.raises(RequestError, match='task.ee_pose_des'):
         rq.atlas_spec(g, SCEN, sc)
+
+
+def _knots(sc, velocity):
+    """A two-knot waypoint trajectory from the start pose of A, with one knot velocity."""
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    start = sc.system.ee_pose(sc.system.configuration(sc.configuration('A')))
+    msg = MultiDOFJointTrajectory(joint_names=['ee'])
+    for t, dx in ((0, 0.0), (80, 0.5)):
+        pose = se3_to_pose(start)
+        tf = Transform()
+        tf.translation.x = pose.position.x + dx
+        tf.translation.y, tf.translation.z = pose.position.y, pose.position.z
+        tf.rotation = pose.orientation
+        tw = Twist()
+        tw.linear.x = velocity if t == 80 else 0.0
+        msg.points.append(MultiDOFJointTrajectoryPoint(
+            transforms=[tf], velocities=[tw], time_from_start=Duration(sec=t)))
+    return msg
+
+
+def test_implausible_knot_velocities_and_momentum_are_refused(sc):
+    """Issue #31: a knot velocity of 1e300 (an internal error before) and a momentum that would
+    spin the whole system at 1e6 rad/s are refused naming the field; plausible ones pass."""
+    req = CheckPayloadFeasibility.Request()
+    req.task.named_configuration = 'A'
+    req.task.ee_trajectory = _knots(sc, 1e300)
+    with pytest.raises(RequestError, match=r'ee_trajectory: point 1 velocity: .*plausible'):
+        rq.service_task(req, sc)
+    req.task.ee_trajectory = _knots(sc, 0.001)
+    task, _, _ = rq.service_task(req, sc)
+    assert task.ee_trajectory is not None
+    req = CheckPayloadFeasibility.Request()
+    req.task.named_configuration = 'A'
+    mass = sum(sc.system.model.inertias[j].mass for j in range(1, sc.system.model.njoints))
+    req.task.initial_momentum = [0.0, 0.0, 0.0, 0.0, 0.0, mass * 1e6]
+    with pytest.raises(RequestError, match='task.initial_momentum: .*plausible'):
+        rq.service_task(req, sc)
+    req.task.initial_momentum = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    task, _, _ = rq.service_task(req, sc)
+    assert task.momentum is not None

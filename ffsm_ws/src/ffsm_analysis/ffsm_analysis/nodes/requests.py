@@ -55,6 +55,12 @@ if TYPE_CHECKING:
 
 MAX_PAYLOAD_MASS = 1.0e8          # kg; 240x the ISS: beyond that the input is a unit error
 MAX_NAME_LENGTH = 256             # characters of a frame name in a request
+# Plausibility of a request's rates (issue #31): beyond them the input is a unit or encoding
+# error (a knot velocity of 1e300 overflowed the interpolation into an internal error).
+MAX_KNOT_SPEED = 100.0            # m/s, end-effector knot velocity
+MAX_KNOT_RATE = 100.0             # rad/s, end-effector knot angular velocity
+MAX_BASE_SPEED = 100.0            # m/s, |P| / total mass of an initial momentum
+MAX_BASE_RATE = 10.0              # rad/s, |L| / (total mass x (10 m + reach)^2)
 INERTIAL_FRAMES = ('', 'inertial')
 
 
@@ -93,8 +99,13 @@ def trajectory_from_msg(msg: MultiDOFJointTrajectory,
         times.append(duration_to_sec(p.time_from_start))
         if with_vel:
             tw = p.velocities[0]
-            vels.append(_finite_list([tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x,
-                                      tw.angular.y, tw.angular.z], f'{where} velocity'))
+            v = _finite_list([tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x,
+                              tw.angular.y, tw.angular.z], f'{where} velocity')
+            if np.linalg.norm(v[:3]) > MAX_KNOT_SPEED or np.linalg.norm(v[3:]) > MAX_KNOT_RATE:
+                raise RequestError(f'{where} velocity: |v| {np.linalg.norm(v[:3]):.3g} m/s, '
+                                   f'|w| {np.linalg.norm(v[3:]):.3g} rad/s exceed the plausible '
+                                   f'{MAX_KNOT_SPEED:g} m/s, {MAX_KNOT_RATE:g} rad/s')
+            vels.append(v)
     try:
         return EeTrajectory.from_poses(times, poses, np.array(vels) if with_vel else None)
     except TaskError as exc:
@@ -252,6 +263,8 @@ def _mode_fields(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> dict
                            '(0 position, 1 orientation)')
     momentum = (_finite_list(msg.initial_momentum, 'task.initial_momentum', 6)
                 if len(msg.initial_momentum) else None)
+    if momentum is not None:
+        _check_momentum(momentum, scenario)
     scheme = msg.redundancy_resolution or str(d.get('redundancy_resolution', 'min_norm'))
     if scheme not in registered_schemes():
         raise RequestError(f'task.redundancy_resolution: unknown scheme {scheme!r}; one of '
@@ -261,6 +274,19 @@ def _mode_fields(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> dict
         raise RequestError(f'task.redundancy_gain: must be in [0, 1], got {gain}')
     return dict(mode=as_mode(mode), base_attitude_final=base_final, tracked=tracked,
                 momentum=momentum, redundancy=scheme, redundancy_gain=gain)
+
+
+def _check_momentum(momentum: np.ndarray, scenario: Scenario) -> None:
+    """A plausible initial momentum [P; L_G]: the base drifting at most ``MAX_BASE_SPEED`` and
+    turning at most ``MAX_BASE_RATE`` if the whole system carried it (issue #31)."""
+    model = scenario.system.model
+    mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
+    size = 10.0 + arm_reach(scenario)
+    v, w = np.linalg.norm(momentum[:3]) / mass, np.linalg.norm(momentum[3:]) / (mass * size**2)
+    if v > MAX_BASE_SPEED or w > MAX_BASE_RATE:
+        raise RequestError(f'task.initial_momentum: |P| / m = {v:.3g} m/s, |L| / (m L^2) = '
+                           f'{w:.3g} rad/s (L = {size:.3g} m) exceed the plausible '
+                           f'{MAX_BASE_SPEED:g} m/s, {MAX_BASE_RATE:g} rad/s')
 
 
 def task_fields_from_msg(msg: TaskDefinition, scenario: Scenario,
