@@ -291,9 +291,10 @@ class AnalysisNode(Node):
 
     def _calibrate(self) -> Pricing:
         """Per-path costs measured on this machine and scenario (issue #31, R2)."""
-        pricing = Pricing.measured(self.compute_scenario)
+        pricing = Pricing.measured(self.compute_scenario, source=self.source)
         self.get_logger().info(f'prices measured in {pricing.measured_in:.2f} s: '
-                               f'{pricing.summary()}')
+                               f'{pricing.summary()}; a job worker starts in '
+                               f'{pricing.job_overhead:.2f} s (priced)')
         return pricing
 
     def request_stop(self) -> None:

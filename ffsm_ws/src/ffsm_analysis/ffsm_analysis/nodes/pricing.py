@@ -51,19 +51,31 @@ class PriceDeadline(Deadline):
 class Pricing:
     """Per-path :class:`~ffsm_analysis.motion.calibration.PathCost` (safety factor included)."""
 
-    def __init__(self, costs: dict[str, PathCost], measured_in: float = 0.0) -> None:
+    def __init__(self, costs: dict[str, PathCost], measured_in: float = 0.0,
+                 job_overhead: float = 0.0) -> None:
         missing = [p for p in PATHS if p not in costs]
         if missing:
             raise ValueError(f'pricing: no cost for the paths {missing}')
         self.costs = dict(costs)
         self.measured_in = float(measured_in)      # s the calibration took
+        # s a job's worker process needs before its first evaluation (start, imports, the
+        # scenario built again from its source): part of every job's price
+        self.job_overhead = float(job_overhead)
 
     @classmethod
-    def measured(cls, scenario: Any, repeats: int = 2, safety: float = SAFETY) -> Pricing:
-        """Calibrate on ``scenario``'s system, default task and limits (a node's start-up)."""
+    def measured(cls, scenario: Any, repeats: int = 2, safety: float = SAFETY,
+                 source: Any = None) -> Pricing:
+        """Calibrate on ``scenario``'s system, default task and limits (a node's start-up).
+
+        With the node's ``source`` (a :class:`~ffsm_analysis.scenario.config.ScenarioSource`)
+        the worker start is measured too: a fresh interpreter importing the job modules, and
+        the scenario built from the source, times ``safety``.
+        """
         t0 = time.perf_counter()
         raw = calibrate(scenario.system, scenario.task(), scenario.limits, repeats)
-        return cls({p: c.scaled(safety) for p, c in raw.items()}, time.perf_counter() - t0)
+        overhead = safety * worker_start_seconds(source) if source is not None else 0.0
+        return cls({p: c.scaled(safety) for p, c in raw.items()}, time.perf_counter() - t0,
+                   overhead)
 
     def summary(self) -> str:
         """One line for the node's log."""
@@ -102,7 +114,8 @@ class Pricing:
     def price(self, bounds: RequestBounds, work: Work, path: str, what: str,
               bound: str) -> float:
         """Price of ``work``; refused (naming request, price and bound) when over ``bound``."""
-        seconds = self.seconds(work, path)
+        seconds = self.seconds(work, path) + (self.job_overhead if bound == 'max_job_seconds'
+                                              else 0.0)
         runs = sum(int(r) for r, _ in work)
         samples = max((int(s) for _, s in work), default=0)
         limit = getattr(bounds, bound)
@@ -116,6 +129,25 @@ class Pricing:
                  also: Any = None) -> PriceDeadline:
         """The stop of a request priced ``price``: STOP_FACTOR x price, at most ``bound``."""
         return PriceDeadline(price, getattr(bounds, bound), bound, stop, also)
+
+
+def worker_start_seconds(source: Any) -> float:
+    """Wall time a worker needs before its first evaluation, measured here (s).
+
+    A fresh interpreter that imports what a job worker imports, plus building the scenario from
+    ``source`` in this process (what each worker does once).
+    """
+    import subprocess
+    import sys
+
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, '-c', 'import ffsm_analysis.scenario.parallel, '
+                    'ffsm_analysis.optimization.initial_configuration, '
+                    'ffsm_analysis.capacity.breakdown'], check=False, timeout=120,
+                   capture_output=True)
+    t1 = time.perf_counter()
+    source.load()
+    return (t1 - t0) + (time.perf_counter() - t1)
 
 
 def fixed(per_sample: dict[str, float], per_run: float = 0.0) -> Pricing:
