@@ -47,6 +47,11 @@ ARGUMENTS = [
     ('spacecraft_inertia', '', 'spacecraft inertia about its CoM [kg m^2]: 3 or 9 values'),
     ('mount_xyz', '', "position [m] of the arm's root link in the spacecraft frame"),
     ('mount_rpy', '', "roll, pitch, yaw [rad] of the arm's root link (URDF convention)"),
+    ('spacecraft_body_shape', '', "collision body of the spacecraft: box, cylinder, capsule, "
+     "sphere (empty: the scenario's geometry.spacecraft)"),
+    ('spacecraft_body_size', '', 'its size [m]: box [x, y, z], cylinder/capsule [r, l], sphere r'),
+    ('spacecraft_body_xyz', '', 'its position [m] in the spacecraft (base) frame'),
+    ('spacecraft_body_rpy', '', 'its roll, pitch, yaw [rad]'),
     ('rviz', 'false', 'true: start rviz2 with the shipped view (rviz/ffsm.rviz)'),
 ]
 # Operator bounds on request effort (nodes/bounds.py RequestBounds, docs/trust.md): one launch
@@ -93,6 +98,12 @@ def common_parameters(arg):
     common = {'scenario': arg['scenario'], 'robot_description': urdf,
               'end_effector_frame': arg['end_effector_frame']}
     common.update({name: _number_list(name, arg[name]) for name in MOUNT if arg[name].strip()})
+    if arg.get('spacecraft_body_shape', '').strip():          # issue #30: the collision body
+        common['spacecraft_body_shape'] = arg['spacecraft_body_shape'].strip()
+        for name in ('spacecraft_body_size', 'spacecraft_body_xyz', 'spacecraft_body_rpy'):
+            if arg.get(name, '').strip():
+                value = _number_list(name, arg[name])
+                common[name] = value if isinstance(value, list) else [value]
     return common
 
 

@@ -452,3 +452,24 @@ def test_ffsm_mount_writes_the_spacecraft_body(tmp_path):
     assert body['box'] == [4.0, 6.0, 3.0] and body['xyz'] == [0.0, 0.0, -3.0]
     assert mounting.main([str(arm), '--mass', '4e5', '--inertia', '1e8', '1e8', '2e8',
                           '--body', 'box', '4', '6', '-o', str(tmp_path / 'b')]) == 2
+
+
+def test_the_spacecraft_body_is_a_launch_argument():
+    """``ros2 launch ffsm_analysis ffsm.launch.py spacecraft_body_shape:=box
+    spacecraft_body_size:='[4, 4, 4]'`` gives both nodes the body parameters, which build the
+    same body as the scenario key."""
+    import importlib.util
+
+    pytest.importorskip('launch_ros', reason='launch_ros is not installed (make cli)')
+    path = Path(__file__).resolve().parents[1] / 'launch' / 'ffsm.launch.py'
+    spec = importlib.util.spec_from_file_location('ffsm_launch', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    args = {name: '' for name, _, _ in mod.ARGUMENTS}
+    args.update(scenario='variant_base_inertia', spacecraft_body_shape='box',
+                spacecraft_body_size='[4, 4, 4]', spacecraft_body_xyz='[0, 0, -1]')
+    common = mod.common_parameters(args)
+    assert common['spacecraft_body_shape'] == 'box'
+    assert common['spacecraft_body_size'] == [4.0, 4.0, 4.0]
+    assert common['spacecraft_body_xyz'] == [0.0, 0.0, -1.0]
+    assert 'spacecraft_body_rpy' not in common
