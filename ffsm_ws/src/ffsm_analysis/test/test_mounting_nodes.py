@@ -87,8 +87,11 @@ def test_robot_description_alone_keeps_its_limits_and_warns(tmp_path):
         assert set(sc.limit_sources.values()) == {'model'}
         np.testing.assert_array_equal(sc.limits.qdot_max, np.full(7, 0.0698132))
         res = call(g, EvaluateMlcc, '/ffsm_rd/evaluate_mlcc', _mlcc_request()).result
-        assert len(res.warnings) == 1 and "root link 'world'" in res.warnings[0], (
+        # and (issue #35, F4) that the paper scenario's attitude limit and tolerances, written
+        # for its own robot, still apply to this one
+        assert len(res.warnings) == 2 and "root link 'world'" in res.warnings[0], (
             res.error_msg, list(res.warnings))
+        assert 'shipped scenario' in res.warnings[1]
 
 
 @pytest.mark.parametrize('params,message', [

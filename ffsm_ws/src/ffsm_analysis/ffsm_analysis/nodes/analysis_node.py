@@ -51,7 +51,7 @@ from std_msgs.msg import String
 
 from ffsm_analysis.capacity.breakdown import DEFAULT_NEAR_SINGULAR, evaluate_capacity
 from ffsm_analysis.capacity.duration import capacity_vs_duration, minimum_duration, time_scaled
-from ffsm_analysis.capacity.mlcc import check_feasibility
+from ffsm_analysis.capacity.mlcc import check_feasibility, evaluate_mlcc
 from ffsm_analysis.capacity.time_optimal import time_optimal_timing
 from ffsm_analysis.model.errors import category_of
 from ffsm_analysis.model.geometry import GeometryError, Shape
@@ -866,10 +866,11 @@ class AnalysisNode(Node):
             return None
         task = dataclasses.replace(g.task, ee_trajectory=traj)
         stop = final_cancel(canceled, bool(res.canceled))
+        tracker = TrajectoryTracker(self.compute_scenario.system, task, g.limits)
         try:
-            res.mlcc = evaluate_capacity(TrajectoryTracker(self.compute_scenario.system, task,
-                                                           g.limits), g.payload, g.search,
-                                         self.near_singular, stop)
+            res.mlcc = (evaluate_mlcc(tracker, g.payload, g.search, cancel=stop) if res.canceled
+                        else evaluate_capacity(tracker, g.payload, g.search,
+                                               self.near_singular, stop))
         except RunCanceled:
             res.canceled = True
             return None

@@ -277,8 +277,11 @@ def _mode_fields(msg: TaskDefinition, scenario: Scenario, base: pin.SE3) -> dict
 
 
 def _check_momentum(momentum: np.ndarray, scenario: Scenario) -> None:
-    """A plausible initial momentum [P; L_G]: the base drifting at most ``MAX_BASE_SPEED`` and
-    turning at most ``MAX_BASE_RATE`` if the whole system carried it (issue #31)."""
+    """A plausible initial momentum [P; L_G] (issue #31).
+
+    The base drifting at most ``MAX_BASE_SPEED`` and turning at most ``MAX_BASE_RATE`` if the
+    whole system carried it.
+    """
     model = scenario.system.model
     mass = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
     size = 10.0 + arm_reach(scenario)

@@ -138,7 +138,8 @@ def _final(problem: Problem, pr: Any, breakdown: float | None,
     """
     if not pr.generations_done:
         return None, None, bool(pr.canceled)
-    ik, mlcc = _best_mlcc(problem, pr.x_best, breakdown, final_cancel(cancel, pr.canceled))
+    ik, mlcc = _best_mlcc(problem, pr.x_best, None if pr.canceled else breakdown,
+                          final_cancel(cancel, pr.canceled))
     return ik, mlcc, bool(pr.canceled or (mlcc is None and ik.success))
 
 

@@ -397,6 +397,8 @@ def optimize_trajectory(problem: Any, q_ini: np.ndarray, space: PathSpace, paylo
     stop = final_cancel(cancel, canceled)
 
     def capacity(tracker: TrajectoryTracker) -> MlccResult:
+        if canceled:            # after a stop: the MLCC alone fits the grace, the breakdown not
+            return evaluate_mlcc(tracker, payload, search, cancel=stop)
         return evaluate_capacity(tracker, payload, search, near_singular, stop)
     try:
         finals = (capacity(fit.tracker(traj)), capacity(_straight_tracker(fit, space, None)),
