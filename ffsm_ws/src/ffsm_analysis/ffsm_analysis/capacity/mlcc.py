@@ -17,6 +17,17 @@ would end the search at the first feasible point however far the feasible region
 it.  ``near_boundary(best, upper)`` therefore tests S_2 on the constraint violated at the
 infeasible end of the bracket, the one whose boundary the bracket straddles (``mlcc.py``
 :func:`evaluate_mlcc`); the synthetic form used in tests is the plain flag of :class:`Evaluation`.
+
+Bounds (threshold-aware PSO, issue #32): a caller that only needs to know whether lambda_max
+exceeds ``floor`` (or is below ``ceiling``) lets the search stop once that is decided.  The value
+is always below every infeasible coefficient the search evaluates (each refinement scans below
+the smallest infeasible one so far), so it stops at the first infeasible coefficient ``<= floor``
+and returns it as ``lambda_max`` with ``pruned``: an upper bound (the value is smaller, or the
+task incompetent).  The feasible coefficients met only grow, so it stops at the first feasible
+one ``>= ceiling`` and returns it, ``pruned``: a lower bound (the value is not smaller).  A pruned
+result's ``competent`` says whether a feasible coefficient was met; ``floor >= lambda_upper`` or
+``ceiling <= 0`` settles it without any run (:func:`conclusive_bound`).  A search that is not
+pruned is the full search, evaluation for evaluation.
 """
 
 from __future__ import annotations
@@ -78,24 +89,51 @@ class SearchResult:
     converged: bool                      # final feasible point satisfies Eq. 21
     trace: list[Evaluation] = field(default_factory=list)
     compute_time: float = 0.0
+    # Stopped at a bound (``floor``/``ceiling`` of :func:`repeated_line_search`): ``lambda_max``
+    # is then not the search's value but a bound on it (see there).
+    pruned: bool = False
+
+
+def conclusive_bound(settings: SearchSettings, floor: float | None,
+                     ceiling: float | None) -> float | None:
+    """A bound that settles the search without any run, or None.
+
+    lambda_max <= lambda_upper, so ``floor >= lambda_upper`` settles it (bound lambda_upper);
+    lambda_max >= 0, so ``ceiling <= 0`` settles it (bound 0).
+    """
+    if floor is not None and floor >= settings.lambda_upper:
+        return float(settings.lambda_upper)
+    if ceiling is not None and ceiling <= 0.0:
+        return 0.0
+    return None
 
 
 def repeated_line_search(
         evaluate: Callable[[float], Evaluation], settings: SearchSettings | None = None,
-        near_boundary: Callable[[Evaluation, Evaluation], bool] | None = None) -> SearchResult:
+        near_boundary: Callable[[Evaluation, Evaluation], bool] | None = None, *,
+        floor: float | None = None, ceiling: float | None = None) -> SearchResult:
     """Largest feasible payload coefficient in [0, lambda_upper] (Section 3.3).
 
     ``near_boundary(best, upper)`` decides S_2 for the feasible ``best`` given the infeasible
     bracket end ``upper``; by default ``best.near_boundary``.
+
+    ``floor``/``ceiling``: the caller only needs the value if it is above ``floor`` / below
+    ``ceiling``; the search may then stop early with ``pruned`` (module docstring).
     """
     st = (settings or SearchSettings()).validated()
     near = near_boundary or (lambda best, upper: best.near_boundary)
     t0 = time.perf_counter()
     trace: list[Evaluation] = []
+    settled = conclusive_bound(st, floor, ceiling)
+    if settled is not None:
+        return SearchResult(False, settled, None, 0, 0, False, trace, 0.0, pruned=True)
 
     def ev(lam: float) -> Evaluation:
         e = evaluate(lam)
         trace.append(e)
+        if ((e.feasible and ceiling is not None and e.lam >= ceiling)
+                or (not e.feasible and floor is not None and e.lam <= floor)):
+            raise _Bound(e)
         return e
 
     def done(competent: bool, best: Evaluation | None, refinements: int,
@@ -103,6 +141,26 @@ def repeated_line_search(
         return SearchResult(competent, best.lam if best else 0.0, best, len(trace), refinements,
                             converged, trace, time.perf_counter() - t0)
 
+    try:
+        return _line_search(ev, st, near, done)
+    except _Bound as stop:
+        best = max((e for e in trace if e.feasible), key=lambda e: e.lam, default=None)
+        return SearchResult(best is not None, stop.at.lam, best, len(trace), 0, False, trace,
+                            time.perf_counter() - t0, pruned=True)
+
+
+class _Bound(Exception):
+    """The search met its ``floor``/``ceiling`` at ``at``."""
+
+    def __init__(self, at: Evaluation) -> None:
+        super().__init__(at.lam)
+        self.at = at
+
+
+def _line_search(ev: Callable[[float], Evaluation], st: SearchSettings,
+                 near: Callable[[Evaluation, Evaluation], bool],
+                 done: Callable[..., SearchResult]) -> SearchResult:
+    """The search of :func:`repeated_line_search` over ``ev`` (records each evaluation)."""
     # D = 1: coarse descent from lambda_0.
     step = st.initial_step
     k = 0
@@ -183,6 +241,9 @@ class MlccResult:
     # The path leaves the arm's reach and the task is infeasible without payload
     # (``model.reach``): the message, with the distance from joint 1 and the reach; '' otherwise.
     unreachable: str = ''
+    # The search stopped at its ``floor``/``ceiling`` (:func:`repeated_line_search`):
+    # ``lambda_max`` is a bound, not the MLCC; binding and motion are those of the last run.
+    pruned: bool = False
 
     @property
     def wheel_momentum_peak(self) -> Any:
@@ -218,13 +279,16 @@ class MlccResult:
 def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
                   settings: SearchSettings | None = None,
                   complete_motion: bool = True,
-                  cancel: Callable[[], bool] | None = None) -> MlccResult:
+                  cancel: Callable[[], bool] | None = None, *,
+                  floor: float | None = None, ceiling: float | None = None) -> MlccResult:
     """MLCC of ``tracker``'s task for ``payload`` (Fig. 2): line search over tracking runs.
 
     The motion of an incompetent task (infeasible even at lambda = 0) is, with
     ``complete_motion``, the whole path at lambda = 0 (one more run without early exit) rather
     than the prefix up to the first violation; its ``complete``/``feasible`` say what it is.
     ``cancel`` is handed to every run (``tracking.RunCanceled`` ends the search).
+    ``floor``/``ceiling``: stop as soon as the MLCC is known to be ``<= floor`` / ``>= ceiling``
+    (:func:`repeated_line_search`); such a result has ``pruned`` and a bound as ``lambda_max``.
     """
     if (far := _unreachable(tracker, payload, settings, complete_motion, cancel)) is not None:
         return far
@@ -245,13 +309,9 @@ def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
             kept[:] = kept[:1] + [e]
         return e
 
-    def near(best: Evaluation, upper: Evaluation) -> bool:
-        v = upper.detail.violation
-        if v is None:
-            return best.near_boundary
-        return best.detail.near_boundary(v.kind, v.index)
-
-    sr = repeated_line_search(evaluate, settings, near)
+    sr = repeated_line_search(evaluate, settings, _near, floor=floor, ceiling=ceiling)
+    if sr.pruned:
+        return _pruned(sr, payload, settings)
     motion = sr.best.detail if sr.best is not None else sr.trace[-1].detail
     lam = sr.lambda_max
     # Binding constraint: the one violated at the smallest infeasible lambda above lambda_max
@@ -275,6 +335,28 @@ def evaluate_mlcc(tracker: TrajectoryTracker, payload: Payload,
         evaluations=sr.evaluations, refinements=sr.refinements, converged=sr.converged,
         compute_time=sr.compute_time, trace=sr.trace,
         lambda_upper=(settings or SearchSettings()).lambda_upper)
+
+
+def _near(best: Evaluation, upper: Evaluation) -> bool:
+    """S_2 on the constraint violated at the bracket's infeasible end (module docstring)."""
+    v = upper.detail.violation
+    if v is None:
+        return best.near_boundary
+    return best.detail.near_boundary(v.kind, v.index)
+
+
+def _pruned(sr: SearchResult, payload: Payload, settings: SearchSettings | None) -> MlccResult:
+    """The result of a search stopped at a bound: ``lambda_max`` the bound, the last run."""
+    motion = sr.trace[-1].detail if sr.trace else None
+    return MlccResult(
+        competent=sr.competent, lambda_max=sr.lambda_max,
+        payload_mass=payload.mass_of(sr.lambda_max),
+        payload_inertia=payload.inertia_matrix_of(sr.lambda_max), binding=Binding.none(),
+        tau_max=math.nan if motion is None else motion.tau_max,
+        phi_b_max=math.nan if motion is None else motion.phi_b_max, motion=motion,
+        evaluations=sr.evaluations, refinements=sr.refinements, converged=False,
+        compute_time=sr.compute_time, trace=sr.trace,
+        lambda_upper=(settings or SearchSettings()).lambda_upper, pruned=True)
 
 
 def _unreachable(tracker: TrajectoryTracker, payload: Payload, settings: SearchSettings | None,

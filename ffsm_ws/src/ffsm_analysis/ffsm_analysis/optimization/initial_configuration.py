@@ -35,7 +35,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ffsm_analysis.capacity.breakdown import evaluate_capacity
-from ffsm_analysis.capacity.mlcc import MlccResult, evaluate_mlcc
+from ffsm_analysis.capacity.mlcc import MlccResult, conclusive_bound, evaluate_mlcc
+from ffsm_analysis.motion import kernel
 from ffsm_analysis.motion.ik import IkResult
 from ffsm_analysis.motion.tracking import RunCanceled, TrajectoryTracker
 from ffsm_analysis.optimization.pso import PsoSettings, check_bounds, particle_swarm
@@ -51,12 +52,19 @@ ProgressCallback = Callable[[int, float, int, float], Any]
 
 
 class SeedEvaluation(NamedTuple):
-    """Outcome of one particle: fitness, lambda_max, IK success, line-search evaluations."""
+    """Outcome of one particle: fitness, lambda_max, IK success, line-search evaluations.
+
+    ``samples``: path samples the compiled kernel simulated for it (``motion.kernel.STATS``);
+    ``pruned``: the evaluation stopped at its threshold (:func:`evaluate_seed`), so ``fitness``
+    and ``lambda_max`` are bounds that only say "not better than the threshold".
+    """
 
     fitness: float
     lambda_max: float
     ik_ok: bool
     mlcc_evaluations: int
+    samples: int = 0
+    pruned: bool = False
 
 
 def fitness_value(ik_ok: bool, competent: bool, lambda_max: float, minimize: bool) -> float:
@@ -85,8 +93,33 @@ def solve_seed(problem: Problem | Any, q_r: np.ndarray
     return as_problem(problem).solve_seed(q_r)
 
 
-def evaluate_seed(problem: Problem, minimize: bool, q_r: np.ndarray) -> SeedEvaluation:
+def search_bounds(threshold: float | None, minimize: bool) -> tuple[float | None, float | None]:
+    """``(floor, ceiling)`` of the MLCC search that decide ``fitness < threshold`` exactly.
+
+    Maximizing, fitness ``-lambda`` beats ``threshold`` iff the seed is competent with
+    ``lambda > -threshold`` (an incompetent 0.0 never beats a finite threshold, all <= 0):
+    floor ``-threshold``.  Minimizing, ``lambda`` beats it iff ``lambda < threshold``
+    (incompetent 1e300 and IK failure never beat a competent threshold): ceiling
+    ``threshold``.  A threshold that any valid seed beats (IK failure; incompetent when
+    minimizing) gives no bound.
+    """
+    if threshold is None:
+        return None, None
+    if minimize:
+        return (None, float(threshold)) if threshold < INCOMPETENT_MINIMIZE else (None, None)
+    return (-float(threshold), None) if math.isfinite(threshold) else (None, None)
+
+
+def evaluate_seed(problem: Problem, minimize: bool, q_r: np.ndarray,
+                  threshold: float | None = None) -> SeedEvaluation:
     """Fitness of seed q_r on this process's copy of the problem's system (Section 4, Step 2).
+
+    ``threshold`` (the particle's personal best fitness; None: the exact fitness): the value is
+    only needed where it is smaller.  The result is then exact whenever ``fitness <
+    threshold``; otherwise it may be ``pruned``: a value ``>= threshold`` (a bound) after a
+    search stopped early (``capacity.mlcc.repeated_line_search`` ``floor``/``ceiling``), or
+    ``threshold`` itself without any run when no lambda in [0, lambda_upper] can beat it.  So
+    ``fitness < threshold`` is decided exactly as by the full evaluation.
 
     Top-level and picklable, for process pools and dask workers.
     """
@@ -94,9 +127,18 @@ def evaluate_seed(problem: Problem, minimize: bool, q_r: np.ndarray) -> SeedEval
     if tracker is None:
         return SeedEvaluation(IK_FAILURE, 0.0, False, 0)
     payload, _, search = problem.resolved()
-    res = evaluate_mlcc(tracker, payload, search, complete_motion=False)
-    return SeedEvaluation(fitness_value(True, res.competent, res.lambda_max, minimize),
-                          float(res.lambda_max), True, int(res.evaluations))
+    floor, ceiling = search_bounds(threshold, minimize)
+    if conclusive_bound(search, floor, ceiling) is not None:
+        return SeedEvaluation(float(threshold), lambda_of_fitness(threshold, minimize), True, 0,
+                              0, True)
+    before = kernel.STATS['samples']
+    res = evaluate_mlcc(tracker, payload, search, complete_motion=False, floor=floor,
+                        ceiling=ceiling)
+    samples = kernel.STATS['samples'] - before
+    lam = float(res.lambda_max)
+    fit = ((lam if minimize else -lam) if res.pruned
+           else fitness_value(True, res.competent, lam, minimize))
+    return SeedEvaluation(fit, lam, True, int(res.evaluations), int(samples), res.pruned)
 
 
 @dataclass(frozen=True)
@@ -108,6 +150,17 @@ class SeedFitness:
 
     def __call__(self, q_r: np.ndarray) -> SeedEvaluation:
         return evaluate_seed(self.problem, self.minimize, q_r)
+
+
+@dataclass(frozen=True)
+class ThresholdFitness:
+    """Picklable ``(q_r, threshold) -> SeedEvaluation``: :func:`evaluate_seed` with a threshold."""
+
+    fitness: SeedFitness
+
+    def __call__(self, item: tuple[np.ndarray, float | None]) -> SeedEvaluation:
+        q_r, threshold = item
+        return evaluate_seed(self.fitness.problem, self.fitness.minimize, q_r, threshold)
 
 
 def _best_mlcc(problem: Problem, q_r: np.ndarray, breakdown: float | None,
@@ -145,29 +198,54 @@ def _final(problem: Problem, pr: Any, breakdown: float | None,
 class _SwarmMap:
     """``map_fn`` of the swarm: one generation through the executor, bit-identical seeds once.
 
-    ``stats``: line-search evaluations (``mlcc``), IK failures (``ik_fail``) and cache hits.
+    ``prune`` (threshold-aware evaluation): the swarm hands each particle's personal best
+    fitness as its threshold (``pso.particle_swarm``, ``takes_thresholds``) and
+    :func:`evaluate_seed` may stop once the value cannot beat it.  Particles at one position
+    share one evaluation with the largest of their thresholds (a bound ``>=`` it is ``>=`` the
+    others).  The cache keeps exact values and bounds; a bound answers a later threshold it is
+    ``>=``, otherwise the seed is evaluated again.
+    ``stats``: line-search evaluations (``mlcc``), kernel ``samples``, IK failures
+    (``ik_fail``), cache hits and ``pruned`` evaluations.
     """
 
     def __init__(self, executor: Executor, cancel: Callable[[], bool] | None,
-                 cache: bool) -> None:
+                 cache: bool, prune: bool = False) -> None:
         self.ex, self.cancel, self.cache = executor, cancel, cache
+        self.takes_thresholds = bool(prune)
         self.seen: dict[bytes, SeedEvaluation] = {}
-        self.stats = {'mlcc': 0, 'ik_fail': 0, 'hits': 0}
+        self.stats = {'mlcc': 0, 'samples': 0, 'ik_fail': 0, 'hits': 0, 'pruned': 0}
 
-    def __call__(self, fn: Callable[[np.ndarray], SeedEvaluation], xs: list) -> list[float]:
+    def _known(self, key: bytes, threshold: float | None) -> bool:
+        e = self.seen.get(key) if self.cache else None
+        return e is not None and (not e.pruned or (threshold is not None
+                                                   and e.fitness >= threshold))
+
+    def __call__(self, fn: Callable[[np.ndarray], SeedEvaluation], xs: list,
+                 thresholds: Sequence[float] | None = None) -> list[float]:
         keys = [np.asarray(x, dtype=float).tobytes() for x in xs]
-        todo: dict[bytes, np.ndarray] = {}
-        for k, x in zip(keys, xs, strict=True):
-            if not (self.cache and k in self.seen) and k not in todo:
-                todo[k] = x
-        outs = self.ex.map(fn, list(todo.values()), self.cancel)
+        ts = [None] * len(xs) if thresholds is None else [float(t) for t in thresholds]
+        todo: dict[bytes, tuple[np.ndarray, float | None]] = {}
+        for k, x, t in zip(keys, xs, ts, strict=True):
+            if self._known(k, t):
+                continue
+            if k in todo and todo[k][1] is not None:
+                t = None if t is None else max(t, todo[k][1])
+            elif k in todo:
+                t = None
+            todo[k] = (x, t)
+        if thresholds is None:
+            outs = self.ex.map(fn, [x for x, _ in todo.values()], self.cancel)
+        else:
+            outs = self.ex.map(ThresholdFitness(fn), list(todo.values()), self.cancel)
         fresh = dict(zip(todo, outs, strict=True))
         for out in outs:
             self.stats['mlcc'] += out.mlcc_evaluations
+            self.stats['samples'] += out.samples
+            self.stats['pruned'] += bool(out.pruned)
         self.stats['hits'] += len(xs) - len(todo)
+        results = [fresh[k] if k in fresh else self.seen[k] for k in keys]
         if self.cache:
             self.seen.update(fresh)
-        results = [fresh[k] if k in fresh else self.seen[k] for k in keys]
         self.stats['ik_fail'] += sum(not r.ik_ok for r in results)
         return [r.fitness for r in results]
 
@@ -193,6 +271,8 @@ class OptimizationResult:
     cache_hits: int = 0
     settings: PsoSettings = field(default_factory=PsoSettings)
     scenario: str = ''
+    samples: int = 0                     # path samples the kernel simulated for the swarm
+    pruned: int = 0                      # particle evaluations stopped at their threshold
 
 
 def optimize_initial_configuration(
@@ -202,7 +282,7 @@ def optimize_initial_configuration(
         minimize: bool = False, bounds: tuple[Sequence[float], Sequence[float]] | None = None,
         cache: bool = True,
         cancel: Callable[[], bool] | None = None,
-        breakdown: float | None = None) -> OptimizationResult:
+        breakdown: float | None = None, prune: bool = True) -> OptimizationResult:
     """Search the seed q_r whose IK configuration q_ini has the largest MLCC (Section 4).
 
     ``problem``: a :class:`~ffsm_analysis.scenario.problem.Problem` (a scenario: its default
@@ -215,9 +295,9 @@ def optimize_initial_configuration(
     ``cache`` skips re-evaluating bit-identical seeds.  ``cancel()`` is polled between particle
     evaluations: True stops the run within one evaluation (the interrupted generation is
     discarded, the best so far returned with ``canceled``; its MLCC too: :func:`_final`).
-    ``breakdown`` (a near-singular
-    threshold): the best configuration's MLCC is recomputed with its capacity breakdown
-    (:func:`ffsm_analysis.capacity.breakdown.evaluate_capacity`).
+    ``breakdown`` (a near-singular threshold): the best configuration's MLCC is recomputed with
+    its capacity breakdown (:func:`ffsm_analysis.capacity.breakdown.evaluate_capacity`).
+    ``prune`` (default): threshold-aware evaluation (:class:`_SwarmMap`), bit-identical results.
     """
     t0 = time.perf_counter()
     problem = as_problem(problem)
@@ -232,9 +312,7 @@ def optimize_initial_configuration(
     if lo.size != n:
         raise ValueError(f'bounds: expected {n} joint angles, got {lo.size}')
     fit = SeedFitness(problem.validate(), bool(minimize))
-    ex = executor or SerialExecutor()
-
-    map_fn = _SwarmMap(ex, cancel, cache)
+    map_fn = _SwarmMap(executor or SerialExecutor(), cancel, cache, prune)
     stats = map_fn.stats
 
     def progress(k: int, f: float, evals: int, elapsed: float) -> Any:
@@ -247,10 +325,9 @@ def optimize_initial_configuration(
            else float(mlcc.lambda_max))
     return OptimizationResult(
         q_r_best=pr.x_best, q_ini_best=ik.q.copy() if ik is not None and ik.success else None,
-        mlcc=mlcc,
-        lambda_best=lam, history=[lambda_of_fitness(f, minimize) for f in pr.history],
+        mlcc=mlcc, lambda_best=lam, history=[lambda_of_fitness(f, minimize) for f in pr.history],
         evaluations=pr.evaluations, mlcc_evaluations=stats['mlcc'],
         ik_failures=stats['ik_fail'], wall_time=time.perf_counter() - t0,
         generations_done=pr.generations_done, canceled=canceled, minimize=bool(minimize),
         fitness_best=pr.f_best, fitness_history=list(pr.history), cache_hits=stats['hits'],
-        settings=st, scenario=problem.label())
+        settings=st, scenario=problem.label(), samples=stats['samples'], pruned=stats['pruned'])

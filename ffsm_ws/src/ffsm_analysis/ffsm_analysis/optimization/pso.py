@@ -27,6 +27,13 @@ Choices (see :class:`PsoSettings`):
 * generations counts evaluated swarms including the initial one: ``particles * generations``
   fitness evaluations in a complete run, one entry of ``history`` per generation.
 
+Threshold-aware evaluation: a ``map_fn`` with a truthy attribute ``takes_thresholds`` is called
+as ``map_fn(fitness, xs, thresholds)`` from the second generation on, ``thresholds`` the particles'
+personal best values.  A generation's values enter only through ``value < personal best``, so
+such a ``map_fn`` may return any value ``>= threshold`` where the exact value is ``>=`` it, and
+must return the exact value where it is smaller: the run is then bit-identical to one with exact
+values (``optimization.initial_configuration`` uses this to cut MLCC searches short).
+
 Determinism: every random number comes from one ``numpy.random.Generator(seed)`` drawn in a fixed
 order on the caller's process (initial positions, initial velocities, then r1 and r2 per
 generation); fitness values only enter through comparisons, so the result does not depend on how
@@ -163,6 +170,14 @@ def _values(raw: Sequence[Any], p: int) -> np.ndarray:
     return f
 
 
+def _map_against(mapper: Any, fitness: Callable[[np.ndarray], float], x: np.ndarray,
+                 pbest_f: np.ndarray) -> Sequence[Any]:
+    """One generation's values; the personal bests as thresholds where ``mapper`` takes them."""
+    if getattr(mapper, 'takes_thresholds', False):
+        return mapper(fitness, list(x.copy()), [float(t) for t in pbest_f])
+    return mapper(fitness, list(x.copy()))
+
+
 def particle_swarm(fitness: Callable[[np.ndarray], float], lo: Sequence[float],
                    hi: Sequence[float], settings: PsoSettings | Mapping[str, Any] | None = None,
                    *, map_fn: MapFn | None = None, callback: Callback | None = None) -> PsoResult:
@@ -221,7 +236,7 @@ def particle_swarm(fitness: Callable[[np.ndarray], float], lo: Sequence[float],
             x = np.clip(x, lo_a, hi_a)
             v[below | above] *= -1.0
         try:
-            f = _values(mapper(fitness, list(x.copy())), p)
+            f = _values(_map_against(mapper, fitness, x, pbest_f), p)
         except EvaluationCanceled:   # within one particle evaluation: keep the best so far
             canceled = True
             break
