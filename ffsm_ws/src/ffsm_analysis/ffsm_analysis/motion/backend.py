@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -97,7 +97,7 @@ class RunData:
         self.last_joint = system.last_joint
         self.compiled: object | None = None
         self._data: pin.Data | None = None
-        self._scene_data: dict[int, object] = {}
+        self._scene_data: dict[int, tuple[Any, Any]] = {}
 
     @property
     def data(self) -> pin.Data:
@@ -109,13 +109,13 @@ class RunData:
     def __reduce__(self) -> tuple:
         return RunData, (self.system,)
 
-    def scene_data(self, scene: object) -> object:
+    def scene_data(self, scene: Any) -> Any:
         """The distance queries' mutable data of collision ``scene`` (issue #30; one per scene)."""
         got = self._scene_data.get(id(scene))
         if got is None or got[0] is not scene:
             if len(self._scene_data) > 8:
                 self._scene_data.clear()
-            got = (scene, scene.create_data())        # type: ignore[attr-defined]
+            got = (scene, scene.create_data())
             self._scene_data[id(scene)] = got
         return got[1]
 

@@ -483,6 +483,7 @@ class Constraint:
     posthoc: ClassVar[bool] = False
 
     tol: np.ndarray
+    limit: Any          # the limit of a magnitude or posthoc family (range families: lo, hi)
 
     @classmethod
     def from_limits(cls, limits: ConstraintLimits) -> Constraint | None:
