@@ -38,6 +38,7 @@ import math
 import time
 from typing import TYPE_CHECKING, Any, NamedTuple
 
+from ffsm_analysis.model.errors import FfsmError
 from ffsm_analysis.model.payload import check_coefficient
 from ffsm_analysis.model.reach import path_reach
 from ffsm_analysis.motion.constraints import Binding, ConstraintKind
@@ -149,8 +150,8 @@ def repeated_line_search(
                             time.perf_counter() - t0, pruned=True)
 
 
-class _Bound(Exception):
-    """The search met its ``floor``/``ceiling`` at ``at``."""
+class _Bound(FfsmError):
+    """The search met its ``floor``/``ceiling`` at ``at`` (control flow, never leaves here)."""
 
     def __init__(self, at: Evaluation) -> None:
         super().__init__(at.lam)
