@@ -23,7 +23,7 @@ from ffsm_analysis.motion.attitude_control import BaseControl
 from ffsm_analysis.motion.tracking import TrackingTask, TrajectoryTracker
 from ffsm_analysis.motion.tracking_modes import TrackingMode
 
-PATHS = ('kernel', 'python', 'nullspace', 'wheels')
+PATHS = ('kernel', 'python', 'nullspace', 'wheels', 'wheels_nullspace')
 SHORT, LONG = 11, 41           # samples of the two measured lengths
 
 
@@ -51,8 +51,12 @@ def path_variants(task: TrackingTask) -> dict[str, list[dict[str, Any]]]:
         'python': [fb, {**fb, 'mode': TrackingMode.POSITION_BASE_ATTITUDE_PROFILE,
                         'base_attitude_final': task.base_pose_ini.rotation.copy()}],
         'nullspace': [{**fb, 'redundancy': s} for s in ('base_reaction', 'kinetic_energy')],
-        'wheels': [{**fb, 'base_control': BaseControl('wheel_controller', 1.0, 1.0),
-                    'redundancy': s} for s in ('min_norm', 'kinetic_energy')],
+        # wheels with the minimum-norm solution, and with a null-space scheme (dearer: the
+        # two apart, or a plain wheel request is priced as the dearest combination, 7x its cost)
+        'wheels': [{**fb, 'base_control': BaseControl('wheel_controller', 1.0, 1.0)},
+                   {'base_control': BaseControl('attitude_hold')}],
+        'wheels_nullspace': [{**fb, 'base_control': BaseControl('wheel_controller', 1.0, 1.0),
+                              'redundancy': s} for s in ('base_reaction', 'kinetic_energy')],
     }
 
 

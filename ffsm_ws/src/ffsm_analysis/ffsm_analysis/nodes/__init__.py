@@ -310,6 +310,8 @@ def spin(make_node: Callable[[], Any], threads: int, args: list[str] | None = No
         failed = str(exc)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if node is not None and getattr(node, 'graph_watch', None) is not None:
+            node.graph_watch.stop()          # no graph query while the node is destroyed
         if node is not None and hasattr(node, 'request_stop'):
             node.request_stop()
         watchdog = threading.Timer(GRACE_S, lambda: os._exit(0))

@@ -18,6 +18,7 @@ allows it to serve these names.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -40,8 +41,22 @@ class GraphWatch:
         self.problems: list[str] = []
         self.checks = 0
         self.pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self.timer = node.create_timer(period, self.check,
+        self._lock = threading.Lock()
+        self._stopped = False
+        self.timer = node.create_timer(period, self._tick,
                                        callback_group=MutuallyExclusiveCallbackGroup())
+
+    def _tick(self) -> None:
+        with self._lock:                  # never a graph query while the node shuts down
+            if not self._stopped:
+                self.check()
+
+    def stop(self) -> None:
+        """No more checks (shutdown): cancel the timer and wait for a running check."""
+        self._stopped = True
+        self.timer.cancel()
+        with self._lock:
+            pass
 
     def _duplicates(self) -> list[tuple[str, str]]:
         """(key, what) of every duplicate on the graph now."""

@@ -85,7 +85,9 @@ class Pricing:
     # --- which path -----------------------------------------------------------------------
     @staticmethod
     def _with_wheels(path: str, base_control: str) -> str:
-        return 'wheels' if str(base_control or 'free_floating') != 'free_floating' else path
+        if str(base_control or 'free_floating') == 'free_floating':
+            return path
+        return 'wheels_nullspace' if path == 'nullspace' else 'wheels'
 
     def task_path(self, mode: int, feedback_gain: float, momentum: Any, redundancy: str,
                   limits: Any, base_control: str = 'free_floating') -> str:
