@@ -156,17 +156,6 @@ class Shape:
             return coal.Sphere(self.size[0])
         return coal.MeshLoader().load(self.mesh, np.asarray(self.scale, dtype=float))
 
-    def extent(self) -> float:
-        """A radius of the shape's bounding sphere about its own origin (m; a mesh: 0, unknown)."""
-        if self.kind == 'box':
-            return 0.5 * float(np.linalg.norm(self.size))
-        if self.kind in ('cylinder', 'capsule'):
-            r, length = self.size
-            return math.hypot(r, 0.5 * length) + (r if self.kind == 'capsule' else 0.0)
-        if self.kind == 'sphere':
-            return self.size[0]
-        return 0.0
-
     def to_dict(self) -> dict[str, Any]:
         """Plain data (YAML/JSON): the form :meth:`parse` reads."""
         out: dict[str, Any] = {'xyz': list(self.pose[:3]), 'rpy': list(self.pose[3:])}
